@@ -1,0 +1,157 @@
+"""The GPLC control law: one linear KKT solve per instant (eq. 14), and its numpy twin.
+
+Structure. The step is built once over a fixed set of candidate rows. Inactive rows are masked
+(with if_else, so a NaN in a dormant row cannot leak through a 0 * NaN product) and get a unit
+diagonal, which pins their multiplier to 0; the matrix keeps one sparsity for every activity
+pattern, so the same generated C serves every instant.
+
+Dependent or conflicting rows. The active rows get a small -eps block,
+    [[M, A^T], [A, -eps I]] [x; lam] = [M x_k; b_hat],
+which is the proximal step x_{k+1} = argmin |x - x_k|_M^2 + |A x - b_hat|^2 / eps. Started at the
+free acceleration a = M^-1 f and repeated a few times, it converges to the Udwadia-Kalaba
+solution (the M-closest least-squares compromise) whatever the rank of A; each repetition
+shrinks the regularization bias by eps / sigma. The multiplier increments of an inconsistent
+system do not vanish: every increment carries the same part r0 / eps in the null space of A^T,
+while the useful part decays. Subtracting K times the last increment from the sum removes that
+part and leaves the minimum-norm multiplier; the size of the last increment also says whether
+the result depended on the regularization (the `regularized` output).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Sequence
+
+import casadi as ca
+import numpy as np
+
+from .constraint import Row
+from .system import System
+
+# eps relative to the mean squared row norm in the mass metric; iterations of the proximal step.
+REL_EPS = 1e-5
+ITERATIONS = 4
+# Floor of the regularization scale [A^2/kg], so rows that are all zero (F1 at exact overlap)
+# still give a finite, flagged step.
+SCALE_FLOOR = 1e-6
+# Relative size of the last multiplier increment above which the step reports it regularized.
+REGULARIZED_TOL = 1e-6
+LINEAR_SOLVER = "qr"  # self-contained in generated C (see DESIGN pitfalls)
+# The quasi-definite matrix is never singular; let tiny pivots through and check finiteness instead.
+SOLVER_OPTIONS = {"eps": 0.0}
+
+STEP_INPUTS = ["q", "qd", "t", "p"]
+STEP_OUTPUTS = ["qdd", "lam", "f_c", "active", "regularized", "g"]
+
+
+@dataclass(frozen=True)
+class StepResult:
+    """One evaluation of the KKT step, as numpy arrays."""
+
+    qdd: np.ndarray
+    lam: np.ndarray
+    f_c: np.ndarray
+    active: np.ndarray
+    regularized: bool
+    g: np.ndarray
+
+
+def stack_rows(rows: Sequence[Row], n: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
+    """(A, b_hat, g, c, active) of the candidate rows, stacked; empty with the right shapes."""
+    if not rows:
+        return ca.SX(0, n), ca.SX(0, 1), ca.SX(0, 1), ca.SX(0, 1), ca.SX(0, 1)
+    return tuple(ca.vertcat(*(getattr(r, a) for r in rows)) for a in ("A", "b_hat", "g", "c", "active"))
+
+
+def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
+                 M: ca.SX, f: ca.SX, rows: Sequence[Row]) -> ca.Function:
+    """The KKT step over fixed candidate rows as one Function of `inputs` (-> STEP_OUTPUTS).
+
+    Rows are derived in SX (cheap, fully unrolled); the solve is an MX linear-solver node, whose
+    sparse QR stays small in generated C whatever the number of rows.
+    """
+    n, m = M.shape[0], len(rows)
+    A, b, g, _, active = stack_rows(rows, n)
+    on = active > 0.5
+    A = ca.if_else(ca.repmat(on, 1, n), A, 0) if m else A
+    b = ca.if_else(on, b, 0) if m else b
+    active = ca.if_else(on, 1, 0) if m else active
+    pieces = ca.Function(f"{name}_pieces", list(inputs), [M, f, A, b, g, active])
+    mx = [ca.MX.sym(nm, *x.shape) for nm, x in zip(input_names, inputs)]
+    M, f, A, b, g, active = pieces(*mx)
+    if m == 0:
+        qdd = ca.solve(M, f, LINEAR_SOLVER, SOLVER_OPTIONS)
+        outs = [qdd, ca.MX(0, 1), ca.MX.zeros(n), ca.MX(0, 1), ca.MX(0), ca.MX(0, 1)]
+    else:
+        qdd, lam, regularized = _proximal_kkt(M, f, A, b, active)
+        outs = [qdd, lam, -ca.mtimes(A.T, lam), active, regularized, g]
+    return ca.Function(name, mx, outs, list(input_names), STEP_OUTPUTS)
+
+
+def evaluate_step(step: ca.Function, q, qd, t: float, p) -> StepResult:
+    """Call a KKT step Function and return numpy arrays."""
+    qdd, lam, f_c, active, reg, g = (np.asarray(x, dtype=float).ravel() for x in step(q, qd, t, p))
+    return StepResult(qdd, lam, f_c, active, bool(reg[0] > 0.5), g)
+
+
+class Controller:
+    """The derived control law of a System: its rows (A, b_hat) and the KKT step as Functions."""
+
+    def __init__(self, system: System) -> None:
+        s = self.system = system
+        self.rows = system.rows()
+        self.names = [row.name for row in self.rows]
+        A, b, g, c, active = stack_rows(self.rows, s.n)
+        args = [s.q, s.qd, s.t, s.p]
+        self.rows_function = ca.Function(
+            f"{s.name}_rows", args, [s.mass_matrix, s.forces, A, b, g, c, active],
+            STEP_INPUTS, ["M", "f", "A", "b_hat", "g", "c", "active"])
+        self.step = kkt_function(f"{s.name}_kkt_step", args, STEP_INPUTS, s.mass_matrix, s.forces, self.rows)
+
+    @property
+    def n_rows(self) -> int:
+        return len(self.rows)
+
+    def __call__(self, q, qd, t: float, p=None) -> StepResult:
+        return evaluate_step(self.step, q, qd, t, self.system.parameter_vector() if p is None else p)
+
+
+def _proximal_kkt(M: ca.MX, f: ca.MX, A: ca.MX, b: ca.MX, active: ca.MX):
+    """ITERATIONS proximal KKT solves from the free motion; see the module docstring."""
+    n, m = A.shape[1], A.shape[0]
+    mass_scale = ca.trace(M) / n
+    row_norms = ca.sum2(A * A) / mass_scale
+    n_active = ca.sum1(active)
+    scale = ca.sum1(row_norms) / ca.fmax(n_active, 1)
+    eps = REL_EPS * (scale + SCALE_FLOOR)
+    E = ca.if_else(active > 0.5, eps, 1)
+    K = ca.vertcat(ca.horzcat(M, A.T), ca.horzcat(A, -ca.diag(E)))
+    rhs_x, increments = f, []
+    for _ in range(ITERATIONS):
+        sol = ca.solve(K, ca.vertcat(rhs_x, b), LINEAR_SOLVER, SOLVER_OPTIONS)
+        x, lam_k = sol[:n], sol[n:]
+        increments.append(lam_k)
+        rhs_x = ca.mtimes(M, x)
+    last = increments[-1]
+    lam = sum(increments[1:], increments[0]) - ITERATIONS * last
+    size = ca.norm_2(increments[0])
+    regularized = ca.if_else(ca.norm_2(last) > REGULARIZED_TOL * size, 1, 0)
+    return x, lam, regularized
+
+
+def kkt_step_numpy(M: np.ndarray, f: np.ndarray, A: np.ndarray, b: np.ndarray):
+    """Udwadia-Kalaba (eq. 9) with a pseudo-inverse: the independent truth for the tests.
+
+    Returns (qdd, lam, f_c) with lam the minimum-norm multiplier, f_c = -A^T lam.
+    """
+    M, f = np.asarray(M, float), np.asarray(f, float)
+    A, b = np.atleast_2d(np.asarray(A, float)), np.asarray(b, float)
+    a = np.linalg.solve(M, f)
+    w, V = np.linalg.eigh(M)
+    M_inv_half = V @ np.diag(w ** -0.5) @ V.T
+    if A.shape[0] == 0:
+        return a, np.zeros(0), np.zeros_like(a)
+    qdd = a + M_inv_half @ np.linalg.pinv(A @ M_inv_half) @ (b - A @ a)
+    f_c = M @ (qdd - a)
+    lam = -np.linalg.pinv(A.T) @ f_c
+    return qdd, lam, f_c

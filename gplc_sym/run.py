@@ -1,0 +1,68 @@
+"""One straight path from a scenario to its HDF5 result, for every backend."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Iterator
+
+import numpy as np
+
+from . import __version__
+from .formulations import AgentController, agent_parameters, build_controller
+from .results import RunWriter, parameters_of
+from .scenario import Scenario
+from .simulate import Samples, rk4
+
+BACKENDS = ("python", "fmu-cs", "fmu-me")
+
+
+def controller_for(scenario: Scenario) -> AgentController:
+    return build_controller(scenario.formulation, scenario.n_agents, name=system_name(scenario))
+
+
+def system_name(scenario: Scenario) -> str:
+    """A C-safe name for the scenario's system: it prefixes every generated symbol."""
+    stem = "".join(ch if ch.isalnum() else "_" for ch in scenario.name) or "scenario"
+    if stem[0].isdigit():
+        stem = "s_" + stem
+    return f"{stem}_{scenario.formulation.replace('-', '_')}_n{scenario.n_agents}"
+
+
+def initial_state(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
+    q0 = np.array([a.position for a in scenario.agents], float).ravel()
+    qd0 = np.array([a.velocity for a in scenario.agents], float).ravel()
+    return q0, qd0
+
+
+def scenario_parameters(controller: AgentController, scenario: Scenario) -> np.ndarray:
+    return agent_parameters(controller.system, [a.mass for a in scenario.agents],
+                            [a.buffer for a in scenario.agents], scenario.omega, scenario.zeta)
+
+
+def python_samples(scenario: Scenario) -> tuple[list[str], Iterator[Samples]]:
+    """Row names and the sample blocks of the Python reference run."""
+    controller = controller_for(scenario)
+    q0, qd0 = initial_state(scenario)
+    p = scenario_parameters(controller, scenario)
+    return controller.names, rk4(controller, p, q0, qd0, scenario.n_steps, scenario.step, scenario.output_every)
+
+
+def samples_for(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[Samples]]:
+    if backend == "python":
+        return python_samples(scenario)
+    if backend in ("fmu-cs", "fmu-me"):
+        from .fmu.simulate import fmu_samples
+        return fmu_samples(scenario, backend)
+    raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+
+
+def run_scenario(scenario: Scenario, out: Path, backend: str = "python", force: bool = False) -> Path:
+    """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5)."""
+    names, blocks = samples_for(scenario, backend)
+    with RunWriter(out, formulation=scenario.formulation, backend=backend, scenario=scenario.source,
+                   parameters=parameters_of(scenario), n_agents=scenario.n_agents,
+                   constraint_names=names, force=force, version=__version__) as writer:
+        for b in blocks:
+            writer.append(b.time, b.position, b.velocity, b.control_force, b.energy, b.active_count,
+                          value=b.value, multiplier=b.multiplier, active=b.active)
+    return Path(out)
