@@ -16,14 +16,11 @@ import numpy as np
 from .agents import PairConstraint, component_pair, norm_pair, pair_constraints, pair_rows, pairs, partitioned_row
 from .constraint import Row
 from .kkt import STEP_INPUTS, Controller, StepResult, evaluate_step, kkt_function
+from .scenario import FORMULATIONS as NAMES
 from .system import System
 
-FORMULATIONS = {
-    "norm-centralized": (norm_pair, False),
-    "component-centralized": (component_pair, False),
-    "component-decentralized": (component_pair, True),
-    "norm-decentralized": (norm_pair, True),
-}
+FORMULATIONS = dict(zip(NAMES, [(norm_pair, False), (component_pair, False),
+                                 (component_pair, True), (norm_pair, True)]))
 PAPER_DEFAULTS = {"mass": 10.0, "buffer": 6.0, "omega": 2.0, "zeta": 0.5}
 KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid"]
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from gplc_sym.scenario import FORMULATIONS, formulation_name
+from gplc_sym.scenario import NORM_BASED, formulation_name
 
 FORMAT, FORMAT_VERSION = "gplc-run", 1
 BACKENDS = ("python", "fmu-cs", "fmu-me")
@@ -262,4 +262,4 @@ def _plain(attrs: dict) -> dict:
 
 
 def _norm_based(formulation: str) -> bool:
-    return formulation_name(formulation) in (FORMULATIONS[0], FORMULATIONS[3])
+    return formulation_name(formulation) in NORM_BASED

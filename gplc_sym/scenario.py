@@ -26,6 +26,8 @@ FORMULATIONS = (
     "norm-decentralized",
 )
 """Canonical formulation names; index + 1 is the paper's formulation number."""
+NORM_BASED = (FORMULATIONS[0], FORMULATIONS[3])
+"""Formulations whose buffers are circles (the rest use rectangles)."""
 
 TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents")
 PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta")

@@ -60,6 +60,8 @@
 
 #define MODEL_LEN(n) ((n) > 0 ? (n) : 1)
 
+/* Macros expand where they are used, so these may refer to the sizes config.h defines. */
+
 #define MODEL_HAS_STEP (MODEL_KIND == MODEL_KIND_CS)
 
 #define VR_P 0
