@@ -29,6 +29,7 @@ class AgentController(Protocol):
     """What simulators and code generators need of a multi-agent control law."""
 
     system: System
+    formulation: str
     names: list[str]
     step: ca.Function
 
@@ -157,9 +158,9 @@ def build_controller(formulation: str, n_agents: int, name: str = "agents") -> A
     if n_agents < 1:
         raise ValueError(f"need at least one agent, got {n_agents}")
     pair, decentral = FORMULATIONS[formulation]
-    if decentral:
-        return DecentralizedController(pair, name, n_agents)
-    return centralized(pair, name, n_agents)
+    controller = DecentralizedController(pair, name, n_agents) if decentral else centralized(pair, name, n_agents)
+    controller.formulation = formulation
+    return controller
 
 
 def agent_parameters(system: System, mass, buffer, omega: float, zeta: float) -> np.ndarray:

@@ -1,0 +1,146 @@
+"""modelDescription.xml (FMI 2.0) for a model of the contract (contract.py, model.h).
+
+Variables appear in value-reference order, so a variable's 1-based index in ModelVariables,
+which ModelStructure refers to, is its value reference + 1.
+
+Choices that importers and checkers insist on:
+- States and derivatives are `local continuous initial="calculated"` without start: a state's
+  start comes from a parameter (state_start), so the FMU computes it during initialization.
+  Both are InitialUnknowns, as are the outputs (`initial="calculated"`); fmpy's validation and
+  fmutool -check reject the file when one is missing.
+- Inputs carry a start value and no `initial` attribute (FMI 2.0 forbids it for inputs).
+- Parameters are `fixed` with `initial="exact"`: the FMU checks them once, at the end of
+  initialization, and refuses to change them afterwards.
+"""
+
+from __future__ import annotations
+
+import xml.etree.ElementTree as ET
+
+from .contract import STEP_NAME, ModelInfo, Variable, check_info, derivative_name
+
+SOURCE_FILES = ("fmi2.c",)
+
+
+def model_description(info: ModelInfo, guid: str, *, step: float = 0.005) -> str:
+    """Return modelDescription.xml; `step` is the default RK4 substep of a "cs" model."""
+    check_info(info, step)
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0",
+        "modelName": info.identifier,
+        "guid": guid,
+        "description": info.description,
+        "generationTool": info.generator,
+        "variableNamingConvention": "flat",
+        "numberOfEventIndicators": str(info.n_event_indicators),
+    })
+    root.append(_interface(info))
+    units = sorted({v.unit for v in _all_variables(info) if v.unit is not None} | _step_unit(info))
+    if units:
+        definitions = ET.SubElement(root, "UnitDefinitions")
+        for unit in units:
+            ET.SubElement(definitions, "Unit", {"name": unit})
+    categories = ET.SubElement(root, "LogCategories")
+    ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "errors"})
+    if info.kind == "cs":
+        ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": _real(step)})
+    root.append(_model_variables(info, step))
+    root.append(_model_structure(info))
+    ET.indent(root, space="  ")
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def _interface(info: ModelInfo) -> ET.Element:
+    """The ModelExchange or CoSimulation element, with the source files to rebuild it."""
+    common = {
+        "modelIdentifier": info.identifier,
+        "canGetAndSetFMUstate": "false",
+        "canSerializeFMUstate": "false",
+        "providesDirectionalDerivative": "false",
+    }
+    if info.kind == "me":
+        element = ET.Element("ModelExchange", common)
+    else:
+        element = ET.Element("CoSimulation", {
+            **common,
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "maxOutputDerivativeOrder": "0",
+        })
+    files = ET.SubElement(element, "SourceFiles")
+    for name in (*SOURCE_FILES, f"{info.identifier}.c"):
+        ET.SubElement(files, "File", {"name": name})
+    return element
+
+
+def _all_variables(info: ModelInfo) -> tuple[Variable, ...]:
+    return (*info.parameters, *info.states, *info.inputs, *info.outputs)
+
+
+def _step_unit(info: ModelInfo) -> set[str]:
+    return {"s"} if info.kind == "cs" else set()
+
+
+def _real(value: float) -> str:
+    """Shortest text that reads back as the same double."""
+    return repr(float(value))
+
+
+def _model_variables(info: ModelInfo, step: float) -> ET.Element:
+    element = ET.Element("ModelVariables")
+    vr = 0
+
+    def add(variable: Variable, attributes: dict[str, str], real: dict[str, str]) -> None:
+        nonlocal vr
+        described = {"description": variable.description} if variable.description else {}
+        scalar = ET.SubElement(element, "ScalarVariable", {
+            "name": variable.name, "valueReference": str(vr), **described, **attributes,
+        })
+        if variable.unit is not None:
+            real = {**real, "unit": variable.unit}
+        ET.SubElement(scalar, "Real", real)
+        vr += 1
+
+    parameter = {"causality": "parameter", "variability": "fixed", "initial": "exact"}
+    calculated = {"causality": "local", "variability": "continuous", "initial": "calculated"}
+    for p in info.parameters:
+        add(p, parameter, {"start": _real(p.start)})
+    if info.kind == "cs":
+        add(Variable(STEP_NAME, "fixed RK4 substep of the FMU's integration", "s", step),
+            parameter, {"start": _real(step)})
+    for x in info.states:
+        add(x, calculated, {})
+    for x, index in zip(info.states, _indices(info)["states"]):
+        add(Variable(derivative_name(x), f"time derivative of {x.name}"), calculated,
+            {"derivative": str(index)})
+    for u in info.inputs:
+        add(u, {"causality": "input", "variability": "continuous"}, {"start": _real(u.start)})
+    for y in info.outputs:
+        add(y, {"causality": "output", "variability": "continuous", "initial": "calculated"}, {})
+    return element
+
+
+def _indices(info: ModelInfo) -> dict[str, list[int]]:
+    """1-based ModelVariables indices of each block (= value reference + 1, model.h)."""
+    blocks = (("parameters", len(info.parameters)), ("step", int(info.kind == "cs")),
+              ("states", len(info.states)), ("derivatives", len(info.states)),
+              ("inputs", len(info.inputs)), ("outputs", len(info.outputs)))
+    indices, first = {}, 1
+    for name, size in blocks:
+        indices[name] = list(range(first, first + size))
+        first += size
+    return indices
+
+
+def _model_structure(info: ModelInfo) -> ET.Element:
+    """Outputs, Derivatives and InitialUnknowns; no dependencies given = depends on all."""
+    indices = _indices(info)
+    states, derivatives, outputs = indices["states"], indices["derivatives"], indices["outputs"]
+    element = ET.Element("ModelStructure")
+    for tag, unknowns in (("Outputs", outputs), ("Derivatives", derivatives),
+                          ("InitialUnknowns", sorted(states + derivatives + outputs))):
+        if unknowns:
+            group = ET.SubElement(element, tag)
+            for index in unknowns:
+                ET.SubElement(group, "Unknown", {"index": str(index)})
+    return element

@@ -1,0 +1,184 @@
+"""GPLC controllers as FMU models: the `<id>_model(p, t, x, u) -> (dx, y, z)` contract of model.h.
+
+Three models come from one multi-agent control law:
+- closed loop (`cs`, `me`): states [q, qd, E], the control law inside, energy as in the
+  Python reference; event indicators at every switching surface of every candidate row;
+- `controller`: inputs q, qd; outputs the control forces, the active count and the multipliers;
+- `plant`: planar double integrators driven by force inputs, to co-simulate with `controller`.
+Every model takes mass, buffer, omega, zeta and the initial state as parameters, so a sweep
+never rebuilds.
+"""
+
+from __future__ import annotations
+
+import casadi as ca
+
+from ..constraint import Row
+from ..formulations import AgentController, build_controller
+from .contract import MODEL_INPUTS, MODEL_OUTPUTS, ModelInfo, Variable
+
+COMPARISONS = (ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE)
+
+
+def switching_functions(rows: list[Row]) -> list[ca.SX]:
+    """Every surface where a row switches on, off or to another branch, as f = 0.
+
+    Found by walking the symbolic activity and constraint expressions for comparisons
+    (a < b gives a - b), so a user's own `when` conditions and if_else branches are covered
+    without being declared twice.
+    """
+    found: dict[int, ca.SX] = {}
+    seen: set[int] = set()
+
+    def walk(e: ca.SX) -> None:
+        key = e.element_hash()
+        if key in seen or e.is_leaf():
+            return
+        seen.add(key)
+        if any(e.is_op(op) for op in COMPARISONS):
+            f = e.dep(0) - e.dep(1)
+            if not f.is_constant():
+                found.setdefault(ca.simplify(f).element_hash(), f)
+        for k in range(e.n_dep()):
+            walk(e.dep(k))
+
+    for row in rows:
+        walk(row.active)
+        walk(row.g)
+    return list(found.values())
+
+
+def _agent_variables(n_agents: int, fields: list[tuple[str, str, str | None]], start=None) -> list[Variable]:
+    return [Variable(f"agent[{i}].{name}", f"{desc} of agent {i}", unit, start(i, k) if start else 0.0)
+            for i in range(n_agents) for k, (name, desc, unit) in enumerate(fields)]
+
+
+POSITION = [("x", "x position", "m"), ("y", "y position", "m")]
+VELOCITY = [("vx", "x velocity", "m/s"), ("vy", "y velocity", "m/s")]
+FORCE = [("fx", "x control force", "N"), ("fy", "y control force", "N")]
+
+
+def _law_parameters(controller: AgentController, p=None) -> list[Variable]:
+    """The control law's own parameters (mass, buffer, omega, zeta); defaults `p` or the system's."""
+    s = controller.system
+    n = s.n // 2
+    p = s.parameter_vector() if p is None else p
+    sl = s.parameter_slices()
+    mass = [Variable(f"agent[{i}].mass", f"mass of agent {i}", "kg", float(p[sl['mass']][i])) for i in range(n)]
+    buf = p[sl["buffer"]]
+    buffer = [Variable(f"agent[{i}].buffer_{ax}", f"buffer half-size along {ax} (radius for norm-based) of agent {i}",
+                       "m", float(buf[2 * i + k])) for i in range(n) for k, ax in enumerate("xy")]
+    return mass + buffer + [Variable("omega", "natural frequency of the constraint oscillator", "rad/s", float(p[sl["omega"]][0])),
+                            Variable("zeta", "damping ratio of the constraint oscillator", None, float(p[sl["zeta"]][0]))]
+
+
+def _initial_parameters(n_agents: int, q0=None, qd0=None) -> list[Variable]:
+    q0 = q0 if q0 is not None else [0.0] * (2 * n_agents)
+    qd0 = qd0 if qd0 is not None else [0.0] * (2 * n_agents)
+    start = _agent_variables(n_agents, [("x0", "initial x position", "m"), ("y0", "initial y position", "m")],
+                             lambda i, k: float(q0[2 * i + k]))
+    speed = _agent_variables(n_agents, [("vx0", "initial x velocity", "m/s"), ("vy0", "initial y velocity", "m/s")],
+                             lambda i, k: float(qd0[2 * i + k]))
+    return start + speed
+
+
+def _row_outputs(controller: AgentController) -> list[Variable]:
+    return ([Variable("active_count", "number of active constraint rows", None)]
+            + [Variable("regularized", "1 when the KKT step depended on its regularization", None)]
+            + [Variable(f"constraint[{k}].lambda", f"multiplier of row {name}", None) for k, name in enumerate(controller.names)])
+
+
+def _state_variables(n_agents: int) -> list[Variable]:
+    return (_agent_variables(n_agents, POSITION) + _agent_variables(n_agents, VELOCITY)
+            + [Variable("energy", "work done by the control forces since t = 0", "J")])
+
+
+def closed_loop(controller: AgentController, kind: str, identifier: str, generator: str,
+                p=None, q0=None, qd0=None) -> tuple[ModelInfo, ca.Function]:
+    """Agents and their control law in one model, for co-simulation or model exchange."""
+    s = controller.system
+    n = s.n // 2
+    law = _law_parameters(controller, p)
+    params = law + _initial_parameters(n, q0, qd0)
+    p_law, p_init = ca.MX.sym("p_law", len(law)), ca.MX.sym("p_init", 4 * n)
+    t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 4 * n + 1), ca.MX.sym("u", 0)
+    q, qd = x[:2 * n], x[2 * n:4 * n]
+    qdd, lam, f_c, active, regularized, _ = controller.step(q, qd, t, p_law)
+    dx = ca.vertcat(qd, qdd, ca.dot(f_c, qd))
+    y = ca.vertcat(f_c, ca.sum1(active), regularized, lam)
+    z = _event_indicators(controller, q, t, p_law) if kind == "me" else ca.MX(0, 1)
+    function = _model_function(identifier, [ca.vertcat(p_law, p_init), t, x, u], [dx, y, z])
+    n_law = len(law)
+    info = ModelInfo(
+        identifier=identifier, kind=kind,
+        description=f"{n} agents under GPLC control ({controller.formulation}), closed loop",
+        parameters=tuple(params), positive=tuple(range(n_law)),
+        states=tuple(_state_variables(n)), state_start=tuple(range(n_law, n_law + 4 * n)) + (-1,),
+        inputs=(), outputs=tuple(_agent_variables(n, FORCE) + _row_outputs(controller)),
+        n_event_indicators=int(z.numel()), generator=generator)
+    return info, function
+
+
+def _event_indicators(controller: AgentController, q: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
+    """Switching functions of the rows, over the closed loop's (q, t, p).
+
+    Decentralized laws switch on the same surfaces as their centralized twin (same pair rows,
+    same branch decisions, same parameter layout), so the twin's rows supply them.
+    """
+    twin = controller if controller.system.constraints else build_controller(
+        controller.formulation.replace("decentralized", "centralized"), controller.system.n // 2,
+        controller.system.name + "_twin")
+    funcs = switching_functions(twin.rows)
+    if not funcs:
+        return ca.MX(0, 1)
+    s = twin.system
+    return ca.Function("switching", [s.q, s.t, s.p], [ca.vertcat(*funcs)])(q, t, p)
+
+
+def _model_function(identifier: str, inputs: list, outputs: list) -> ca.Function:
+    """The contract's Function: named `<id>_model`, (p, t, x, u) -> (dx, y, z), dense outputs."""
+    return ca.Function(f"{identifier}_model", inputs, [ca.densify(o) for o in outputs],
+                       list(MODEL_INPUTS), list(MODEL_OUTPUTS))
+
+
+def controller_only(controller: AgentController, identifier: str, generator: str,
+                    p=None) -> tuple[ModelInfo, ca.Function]:
+    """The control law alone: positions and velocities in, forces and multipliers out."""
+    n = controller.system.n // 2
+    law = _law_parameters(controller, p)
+    p, t, x, u = ca.MX.sym("p", len(law)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 4 * n)
+    _, lam, f_c, active, regularized, _ = controller.step(u[:2 * n], u[2 * n:], t, p)
+    function = _model_function(identifier, [p, t, x, u],
+                               [ca.MX(0, 1), ca.vertcat(f_c, ca.sum1(active), regularized, lam), ca.MX(0, 1)])
+    info = ModelInfo(
+        identifier=identifier, kind="controller",
+        description=f"GPLC controller for {n} agents ({controller.formulation}): measured states in, control forces out",
+        parameters=tuple(law), positive=tuple(range(len(law))), states=(), state_start=(),
+        inputs=tuple(_agent_variables(n, POSITION) + _agent_variables(n, VELOCITY)),
+        outputs=tuple(_agent_variables(n, FORCE) + _row_outputs(controller)),
+        n_event_indicators=0, generator=generator)
+    return info, function
+
+
+def plant(n_agents: int, identifier: str, generator: str, masses=None, q0=None, qd0=None) -> tuple[ModelInfo, ca.Function]:
+    """Planar double integrators driven by force inputs (eq. 15), co-simulation partner of a controller."""
+    n = n_agents
+    masses = masses if masses is not None else [10.0] * n
+    mass = [Variable(f"agent[{i}].mass", f"mass of agent {i}", "kg", float(masses[i])) for i in range(n)]
+    params = mass + _initial_parameters(n, q0, qd0)
+    p, t = ca.SX.sym("p", len(params)), ca.SX.sym("t")
+    x, u = ca.SX.sym("x", 4 * n + 1), ca.SX.sym("u", 2 * n)
+    qd = x[2 * n:4 * n]
+    m2 = ca.vec(ca.repmat(p[:n].T, 2, 1))
+    dx = ca.vertcat(qd, u / m2, ca.dot(u, qd))
+    function = _model_function(identifier, [p, t, x, u], [dx, x, ca.SX(0, 1)])
+    states = _state_variables(n)
+    info = ModelInfo(
+        identifier=identifier, kind="cs",
+        description=f"{n} planar double-integrator agents with force inputs",
+        parameters=tuple(params), positive=tuple(range(n)),
+        states=tuple(Variable(v.name + "_state", v.description, v.unit) for v in states),
+        state_start=tuple(range(n, 5 * n)) + (-1,),
+        inputs=tuple(_agent_variables(n, [("fx", "x force", "N"), ("fy", "y force", "N")])),
+        outputs=tuple(states), n_event_indicators=0, generator=generator)
+    return info, function

@@ -1,0 +1,262 @@
+"""Build an FMI 2.0 FMU from a model of the contract: C bundle, config.h, cc, zip.
+
+Everything happens in a scratch directory; the .fmu appears atomically (written next to its
+target, then renamed), so a failed or interrupted build never leaves half an FMU behind.
+The FMU is a pure function of its inputs: fixed zip timestamps and permissions, sorted
+entries, a GUID derived from the content, so building twice gives the same bytes.
+
+The binary is built by the `sources/build.sh` shipped inside the FMU, so that script is
+exercised by every build and an FMU can always be rebuilt from its sources/ alone.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import os
+import shlex
+import shutil
+import subprocess
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Sequence
+from pathlib import Path
+
+import casadi as ca
+import fmpy
+
+from ..codegen import generate_bundle
+from .contract import ModelInfo, check_function, check_info, densified, model_name, variable_names
+from .description import SOURCE_FILES, model_description
+
+HERE = Path(__file__).resolve().parent
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+PLATFORM = "linux64"
+KIND_MACRO = {"cs": "MODEL_KIND_CS", "me": "MODEL_KIND_ME", "controller": "MODEL_KIND_CONTROLLER"}
+_ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+# -std=c99: the C the product promises. -O2 -fPIC -shared: a loadable, optimized library.
+# -fvisibility=hidden: only what fmi2Functions.h marks FMI2_Export (the fmi2* API) is exported,
+#   so the CasADi entry points of two FMUs in one process cannot collide.
+# -ffp-contract=off: no fused multiply-add, whatever the compiler's default (clang, arm64), so
+#   the FMU's RK4 matches the Python reference to the last bit the arithmetic allows.
+# -Wall -Wextra -Werror: a warning is a build failure, in the wrapper and in generated code.
+_FLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off",
+          "-Wall", "-Wextra", "-Werror")
+# CasADi keeps the fixed signature (arg, res, iw, w, mem) for every generated function and
+# `<f>_release(int mem)`, used or not; no CodeGenerator option removes the unused ones. The
+# exception applies to the bundle only: the hand-written wrapper stays fully strict.
+_BUNDLE_FLAGS = ("-Wno-unused-parameter",)
+# Defined by the linker, not by our code; older GNU linkers list them in .dynsym.
+_LINKER_SYMBOLS = frozenset({"_init", "_fini", "__bss_start", "_edata", "_end"})
+# libm for sqrt, sin, ... so the library loads in a process that does not link libm itself.
+_LINK_LIBS = ("-lm",)
+
+
+class BuildError(RuntimeError):
+    """The FMU could not be built; the message carries the compiler's or nm's output."""
+
+
+def compile_flags(*, bundle: bool = False) -> list[str]:
+    """Compiler flags of the FMU build; `bundle=True` adds what CasADi's generated C needs."""
+    return [*_FLAGS, *(_BUNDLE_FLAGS if bundle else ())]
+
+
+def fmi_include_dir() -> Path:
+    """The FMI 2.0 headers shipped with fmpy (never copied into this repository)."""
+    return Path(fmpy.__file__).resolve().parent / "c-code"
+
+
+def build_fmu(info: ModelInfo, functions: Sequence[ca.Function], out: Path, *, cc: str = "cc",
+              step: float = 0.005) -> Path:
+    """Build `out` (an .fmu) for `info`; return its path.
+
+    functions: the CasADi Functions of the bundle; exactly one is `<identifier>_model`
+    (contract.py), its outputs densified here. step: default RK4 substep of a "cs" model
+    (the `step` parameter; SPEC section 3's 0.005 s unless given).
+    """
+    check_info(info, step)
+    functions = _model_functions(info, functions)
+    sources = _sources(info, functions)
+    guid = _guid(info, step, sources)
+    sources["config.h"] = _config_h(info, guid, step)
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="gplc-fmu-") as scratch:
+        root = Path(scratch) / "fmu"
+        (root / "sources").mkdir(parents=True)
+        (root / "modelDescription.xml").write_text(model_description(info, guid, step=step), encoding="utf-8")
+        for name, text in sources.items():
+            (root / "sources" / name).write_text(text, encoding="utf-8")
+        library = _compile(root, info.identifier, cc)
+        _check_exports(library)
+        _write_zip(root, out)
+    return out
+
+
+def _model_functions(info: ModelInfo, functions: Sequence[ca.Function]) -> list[ca.Function]:
+    """The bundle's Functions with the model densified; raise unless exactly one model."""
+    name = model_name(info)
+    if isinstance(functions, ca.Function):
+        raise TypeError(f"functions must be a sequence of casadi.Function, e.g. [{functions.name()}]")
+    models = [f for f in functions if f.name() == name]
+    if len(models) != 1:
+        raise ValueError(f"model {info.identifier!r}: expected one CasADi Function named {name!r} "
+                         f"among {[f.name() for f in functions]}")
+    model = densified(models[0])
+    check_function(info, model)
+    return [model if f.name() == name else f for f in functions]
+
+
+def _sources(info: ModelInfo, functions: Sequence[ca.Function]) -> dict[str, str]:
+    """Every file of sources/ except config.h (which carries the GUID computed from these)."""
+    sources = {name: (HERE / name).read_text(encoding="utf-8") for name in (*SOURCE_FILES, "model.h")}
+    sources.update({name: (fmi_include_dir() / name).read_text(encoding="utf-8") for name in FMI_HEADERS})
+    sources["build.sh"] = _build_script(info.identifier)
+    banner = f"{info.identifier}: CasADi bundle of an FMI 2.0 {info.kind} FMU\n{info.generator}"
+    bundle = generate_bundle(functions, info.identifier, banner)
+    clashes = sorted(set(bundle) & (set(sources) | {"config.h"}))
+    if clashes:
+        raise ValueError(f"model {info.identifier!r}: the identifier names the CasADi bundle "
+                         f"{', '.join(clashes)}, a file of the FMI wrapper; choose another identifier")
+    return {**sources, **bundle}
+
+
+def _guid(info: ModelInfo, step: float, sources: dict[str, str]) -> str:
+    """A GUID that changes whenever anything the FMU is made of changes, and only then."""
+    digest = hashlib.sha256()
+    digest.update(json.dumps([dataclasses.asdict(info), step], sort_keys=True).encode())
+    for name in sorted(sources):
+        digest.update(f"\0{name}\0{sources[name]}".encode())
+    return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "gplc-sym:" + digest.hexdigest())) + "}"
+
+
+def _c_string(text: str) -> str:
+    """A C string literal; '?' escaped so that no trigraph can form under -std=c99."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?")
+    return f'"{escaped}"'
+
+
+def _c_table(declaration: str, values: Sequence[str], empty: str) -> str:
+    """`declaration = {values};`, with one placeholder when empty (C99 has no empty arrays)."""
+    return f"{declaration} = {{{', '.join(values) if values else empty}}};\n"
+
+
+def _config_h(info: ModelInfo, guid: str, step: float) -> str:
+    """The per-model half of the wrapper contract (model.h documents every name)."""
+    model = model_name(info)
+    macros = {
+        "MODEL_IDENTIFIER": _c_string(info.identifier),
+        "MODEL_GUID": _c_string(guid),
+        "MODEL_KIND": KIND_MACRO[info.kind],
+        "MODEL_NP": str(len(info.parameters)),
+        "MODEL_NX": str(len(info.states)),
+        "MODEL_NU": str(len(info.inputs)),
+        "MODEL_NY": str(len(info.outputs)),
+        "MODEL_NZ": str(info.n_event_indicators),
+        "MODEL_NPOSITIVE": str(len(info.positive)),
+        **({"MODEL_STEP_DEFAULT": repr(float(step))} if info.kind == "cs" else {}),
+        "MODEL_EVAL": model,
+        **{f"MODEL_{role.upper()}": f"{model}_{role}" for role in ("work", "checkout", "release",
+                                                                   "incref", "decref")},
+    }
+    return (
+        f"/* config.h - the model-specific half of the FMI 2.0 wrapper for {info.identifier}.\n"
+        f" * Generated by {info.generator.replace('*/', '* /')}; see model.h for every name. */\n"
+        "#ifndef GPLC_CONFIG_H\n#define GPLC_CONFIG_H\n\n"
+        f'#include "{info.identifier}.h"\n\n'
+        + "".join(f"#define {name} {value}\n" for name, value in macros.items())
+        + "\n"
+        + _c_table("static const double model_parameter_default[MODEL_LEN(MODEL_NP)]",
+                   [repr(float(p.start)) for p in info.parameters], "0.0")
+        + _c_table("static const int model_positive[MODEL_LEN(MODEL_NPOSITIVE)]",
+                   [str(i) for i in info.positive], "-1")
+        + _c_table("static const int model_state_start[MODEL_LEN(MODEL_NX)]",
+                   [str(i) for i in info.state_start], "-1")
+        + _c_table("static const double model_input_start[MODEL_LEN(MODEL_NU)]",
+                   [repr(float(u.start)) for u in info.inputs], "0.0")
+        + _c_table("static const char *const model_variable_name[MODEL_LEN(MODEL_NVR)]",
+                   [_c_string(n) for n in variable_names(info)], "NULL")
+        + "\n#endif\n"
+    )
+
+
+def _build_script(identifier: str) -> str:
+    """sources/build.sh: rebuilds binaries/linux64/<identifier>.so from sources/ alone."""
+    flags = shlex.join(compile_flags())
+    bundle_flags = shlex.join(compile_flags(bundle=True))
+    library = f"../binaries/{PLATFORM}/{identifier}.so"
+    return (
+        "#!/bin/sh\n"
+        f"# Rebuilds binaries/{PLATFORM}/{identifier}.so from this folder alone: sh sources/build.sh\n"
+        "# CC selects the compiler (default cc). The flags are explained in gplc_sym/fmu/package.py.\n"
+        "set -eu\n"
+        'cd "$(dirname "$0")"\n'
+        'CC="${CC:-cc}"\n'
+        'OBJ="$(mktemp -d)"\n'
+        "trap 'rm -rf \"$OBJ\"' EXIT\n"
+        f'$CC {flags} -c fmi2.c -o "$OBJ/fmi2.o"\n'
+        f'$CC {bundle_flags} -c {identifier}.c -o "$OBJ/{identifier}.o"\n'
+        f"mkdir -p ../binaries/{PLATFORM}\n"
+        f'$CC -shared -o {library} "$OBJ/fmi2.o" "$OBJ/{identifier}.o" {shlex.join(_LINK_LIBS)}\n'
+    )
+
+
+def _compile(root: Path, identifier: str, cc: str) -> Path:
+    """Run sources/build.sh with `cc`; return the library or raise with the compiler's output."""
+    env = {**os.environ, "CC": cc}
+    result = subprocess.run(["sh", str(root / "sources" / "build.sh")], env=env,
+                            capture_output=True, text=True)
+    library = root / "binaries" / PLATFORM / f"{identifier}.so"
+    if result.returncode != 0 or not library.is_file():
+        raise BuildError(f"building {identifier}.so with {cc!r} failed (exit {result.returncode}):\n"
+                         f"{result.stderr}{result.stdout}")
+    return library
+
+
+def _check_exports(library: Path) -> None:
+    """Raise unless the library exports fmi2* functions and nothing else."""
+    nm = shutil.which("nm")
+    if nm is None:
+        raise BuildError("nm (binutils) is needed to check the exported symbols")
+    result = subprocess.run([nm, "-D", "--defined-only", str(library)], capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"nm -D {library.name} failed:\n{result.stderr}")
+    symbols = [line.split()[-1] for line in result.stdout.splitlines() if line.strip()]
+    foreign = sorted(s for s in symbols if not s.startswith("fmi2") and s not in _LINKER_SYMBOLS)
+    if foreign or not symbols:
+        raise BuildError(f"{library.name} must export only fmi2* symbols; also exports: {', '.join(foreign)}")
+
+
+def _write_zip(root: Path, out: Path) -> None:
+    """Zip `root` into `out` reproducibly and atomically."""
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fd, temporary = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as stream, zipfile.ZipFile(stream, "w") as archive:
+            for path in sorted(p for p in root.rglob("*") if p.is_file()):
+                entry = zipfile.ZipInfo(path.relative_to(root).as_posix(), date_time=_ZIP_DATE)
+                entry.compress_type = zipfile.ZIP_DEFLATED
+                entry.create_system = 3
+                executable = path.suffix == ".so" or path.name == "build.sh"
+                entry.external_attr = (0o755 if executable else 0o644) << 16
+                archive.writestr(entry, path.read_bytes(), compresslevel=9)
+        os.chmod(temporary, 0o644)
+        os.replace(temporary, out)
+    except BaseException:
+        Path(temporary).unlink(missing_ok=True)
+        raise
+
+
+def build_runner(out_dir: Path, *, cc: str = "cc") -> Path:
+    """Compile fmu_runner.c (a Python-free FMU driver, see its header) into `out_dir`."""
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    runner = out_dir / "fmu_runner"
+    command = [cc, *compile_flags(), "-I", str(fmi_include_dir()), str(HERE / "fmu_runner.c"),
+               "-o", str(runner), "-ldl"]
+    result = subprocess.run(command, capture_output=True, text=True)
+    if result.returncode != 0:
+        raise BuildError(f"building fmu_runner with {cc!r} failed:\n{result.stderr}")
+    return runner

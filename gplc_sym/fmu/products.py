@@ -1,0 +1,85 @@
+"""Which FMU a scenario needs, where it lives, and building it once.
+
+An FMU depends only on (formulation, number of agents, kind): masses, buffers, omega, zeta and
+the initial state are parameters, so one build serves every scenario of that shape, and a
+parameter sweep never rebuilds. `gplc simulate --backend fmu-*` keeps its FMUs in a cache
+folder keyed by a hash of the model; `gplc build` writes one wherever the user asks, with the
+scenario's values as the FMU's defaults.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+
+import casadi as ca
+
+from .. import __version__
+from ..formulations import build_controller
+from ..run import initial_state, scenario_parameters
+from ..scenario import Scenario
+from . import models
+from .contract import ModelInfo
+from .package import build_fmu
+
+KINDS = ("cs", "me", "controller", "plant")
+GENERATOR = f"gplc-sym {__version__} / CasADi {ca.__version__}"
+
+
+def cache_dir() -> Path:
+    """Per-user cache of built FMUs (XDG_CACHE_HOME respected, as every Linux tool does)."""
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "gplc-sym" / "fmus"
+
+
+def system_name(formulation: str, n_agents: int) -> str:
+    """The C-safe name of a multi-agent system: it prefixes every generated symbol."""
+    return f"{formulation.replace('-', '_')}_n{n_agents}"
+
+
+def model_for(formulation: str, n_agents: int, kind: str, scenario: Scenario | None = None
+              ) -> tuple[ModelInfo, list[ca.Function]]:
+    """The model of `kind`, with the scenario's values as defaults when one is given."""
+    if kind not in KINDS:
+        raise ValueError(f"unknown FMU kind {kind!r}; expected one of {KINDS}")
+    name = system_name(formulation, n_agents)
+    identifier = f"gplc_{name}_{kind}"
+    controller = build_controller(formulation, n_agents, name)
+    p = q0 = qd0 = masses = None
+    if scenario is not None:
+        q0, qd0 = initial_state(scenario)
+        masses = [a.mass for a in scenario.agents]
+        p = scenario_parameters(controller, scenario)
+    if kind == "plant":
+        info, fn = models.plant(n_agents, identifier, GENERATOR, masses, q0, qd0)
+    elif kind == "controller":
+        info, fn = models.controller_only(controller, identifier, GENERATOR, p)
+    else:
+        info, fn = models.closed_loop(controller, kind, identifier, GENERATOR, p, q0, qd0)
+    return info, [fn]
+
+
+def model_key(info: ModelInfo, functions: list[ca.Function], step: float) -> str:
+    """A hash of everything the FMU is built from: equal keys, equal FMUs."""
+    h = hashlib.sha256(repr((info, step, GENERATOR)).encode())
+    for fn in functions:
+        h.update(fn.serialize().encode())
+    return h.hexdigest()[:16]
+
+
+def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) -> Path:
+    """The FMU for simulation, built on first use and reused after."""
+    info, functions = model_for(formulation, n_agents, kind)
+    path = cache_dir() / f"{info.identifier}-{model_key(info, functions, step)}.fmu"
+    if not path.exists():
+        path.parent.mkdir(parents=True, exist_ok=True)
+        build_fmu(info, functions, path, step=step)
+    return path
+
+
+def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path) -> Path:
+    """`gplc build`: the FMU of `kind` for the scenario, its values as defaults, in out_dir."""
+    info, functions = model_for(scenario.formulation, scenario.n_agents, kind, scenario)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    return build_fmu(info, functions, out_dir / f"{info.identifier}.fmu", step=scenario.step)
