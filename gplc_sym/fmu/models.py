@@ -83,9 +83,12 @@ def _initial_parameters(n_agents: int, q0=None, qd0=None) -> list[Variable]:
 
 
 def _row_outputs(controller: AgentController) -> list[Variable]:
-    return ([Variable("active_count", "number of active constraint rows", None)]
-            + [Variable("regularized", "1 when the KKT step depended on its regularization", None)]
-            + [Variable(f"constraint[{k}].lambda", f"multiplier of row {name}", None) for k, name in enumerate(controller.names)])
+    """Outputs after the forces: counts, then per candidate row its multiplier, value, activity."""
+    rows = [Variable(f"constraint[{k}].{what}", f"{desc} of row {name}", None)
+            for what, desc in (("lambda", "multiplier"), ("value", "constraint value g"), ("active", "1 when active"))
+            for k, name in enumerate(controller.names)]
+    return ([Variable("active_count", "number of active constraint rows", None),
+             Variable("regularized", "1 when the KKT step depended on its regularization", None)] + rows)
 
 
 def _state_variables(n_agents: int) -> list[Variable]:
@@ -103,9 +106,9 @@ def closed_loop(controller: AgentController, kind: str, identifier: str, generat
     p_law, p_init = ca.MX.sym("p_law", len(law)), ca.MX.sym("p_init", 4 * n)
     t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 4 * n + 1), ca.MX.sym("u", 0)
     q, qd = x[:2 * n], x[2 * n:4 * n]
-    qdd, lam, f_c, active, regularized, _ = controller.step(q, qd, t, p_law)
+    qdd, lam, f_c, active, regularized, g = controller.step(q, qd, t, p_law)
     dx = ca.vertcat(qd, qdd, ca.dot(f_c, qd))
-    y = ca.vertcat(f_c, ca.sum1(active), regularized, lam)
+    y = ca.vertcat(f_c, ca.sum1(active), regularized, lam, g, active)
     z = _event_indicators(controller, q, t, p_law) if kind == "me" else ca.MX(0, 1)
     function = _model_function(identifier, [ca.vertcat(p_law, p_init), t, x, u], [dx, y, z])
     n_law = len(law)
@@ -147,9 +150,9 @@ def controller_only(controller: AgentController, identifier: str, generator: str
     n = controller.system.n // 2
     law = _law_parameters(controller, p)
     p, t, x, u = ca.MX.sym("p", len(law)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 4 * n)
-    _, lam, f_c, active, regularized, _ = controller.step(u[:2 * n], u[2 * n:], t, p)
+    _, lam, f_c, active, regularized, g = controller.step(u[:2 * n], u[2 * n:], t, p)
     function = _model_function(identifier, [p, t, x, u],
-                               [ca.MX(0, 1), ca.vertcat(f_c, ca.sum1(active), regularized, lam), ca.MX(0, 1)])
+                               [ca.MX(0, 1), ca.vertcat(f_c, ca.sum1(active), regularized, lam, g, active), ca.MX(0, 1)])
     info = ModelInfo(
         identifier=identifier, kind="controller",
         description=f"GPLC controller for {n} agents ({controller.formulation}): measured states in, control forces out",

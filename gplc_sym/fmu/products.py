@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+from functools import lru_cache
 from pathlib import Path
 
 import casadi as ca
@@ -68,6 +69,7 @@ def model_key(info: ModelInfo, functions: list[ca.Function], step: float) -> str
     return h.hexdigest()[:16]
 
 
+@lru_cache(maxsize=None)
 def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) -> Path:
     """The FMU for simulation, built on first use and reused after."""
     info, functions = model_for(formulation, n_agents, kind)

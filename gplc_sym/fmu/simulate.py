@@ -10,6 +10,7 @@ from __future__ import annotations
 import atexit
 import shutil
 from dataclasses import dataclass, field
+from functools import lru_cache
 from pathlib import Path
 from typing import Iterator
 
@@ -17,7 +18,6 @@ import fmpy
 import numpy as np
 
 from ..formulations import build_controller
-from ..run import initial_state, scenario_parameters
 from ..scenario import Scenario
 from ..simulate import Samples, SimulationError
 from .contract import STEP_NAME
@@ -67,7 +67,6 @@ def load(path: Path, kind: str) -> LoadedFMU:
 
 def start_values(scenario: Scenario, kind: str) -> dict[str, float]:
     """The scenario as FMU parameters (names as models.py declares them)."""
-    n = scenario.n_agents
     values: dict[str, float] = {}
     for i, a in enumerate(scenario.agents):
         values[f"agent[{i}].mass"] = a.mass
@@ -77,13 +76,13 @@ def start_values(scenario: Scenario, kind: str) -> dict[str, float]:
     values["omega"], values["zeta"] = scenario.omega, scenario.zeta
     if kind == "cs":
         values[STEP_NAME] = scenario.step
-    assert len(values) == 9 * n + 2 + (kind == "cs")
     return values
 
 
 def output_names(n_agents: int, n_rows: int) -> list[str]:
     agent = [f"agent[{i}].{v}" for v in ("x", "y", "vx", "vy", "fx", "fy") for i in range(n_agents)]
-    return agent + ["energy", "active_count"] + [f"constraint[{k}].lambda" for k in range(n_rows)]
+    rows = [f"constraint[{k}].{what}" for what in ("lambda", "value", "active") for k in range(n_rows)]
+    return agent + ["energy", "active_count"] + rows
 
 
 def simulate_loaded(loaded: LoadedFMU, scenario: Scenario, n_rows: int) -> np.ndarray:
@@ -99,33 +98,31 @@ def simulate_loaded(loaded: LoadedFMU, scenario: Scenario, n_rows: int) -> np.nd
         raise SimulationError(f"{loaded.path.name}: {exc}") from exc
 
 
-def to_samples(result: np.ndarray, scenario: Scenario, names: list[str], step_fn, p: np.ndarray) -> Samples:
-    """The fmpy result as a Samples block; row values and activity recomputed from the state
-    with the same control law (the FMU reports multipliers, the law's g follows from q)."""
-    n, k = scenario.n_agents, len(result)
+def to_samples(result: np.ndarray, n_agents: int, n_rows: int) -> Samples:
+    """The fmpy result (structured array, OUTPUT_NAMES columns) as one Samples block."""
     col = lambda name: np.asarray(result[name], float)
-    stack = lambda a, b: np.stack([np.stack([col(f"agent[{i}].{a}"), col(f"agent[{i}].{b}")], -1) for i in range(n)], 1)
-    position, velocity, force = stack("x", "y"), stack("vx", "vy"), stack("fx", "fy")
-    multiplier = np.stack([col(f"constraint[{r}].lambda") for r in range(len(names))], 1) if names else np.zeros((k, 0))
-    value = np.zeros((k, len(names)))
-    active = np.zeros((k, len(names)), np.uint8)
-    for s in range(k):
-        out = step_fn(position[s].ravel(), velocity[s].ravel(), float(result["time"][s]), p)
-        active[s] = np.asarray(out[3], float).ravel() > 0.5
-        value[s] = np.asarray(out[5], float).ravel()
-    return Samples(col("time"), position, velocity, force, col("energy"),
-                   col("active_count").round().astype(np.int32), value, multiplier, active)
+    stack = lambda a, b: np.stack([np.stack([col(f"agent[{i}].{a}"), col(f"agent[{i}].{b}")], -1)
+                                   for i in range(n_agents)], 1)
+    rows = lambda what: (np.stack([col(f"constraint[{k}].{what}") for k in range(n_rows)], 1)
+                         if n_rows else np.zeros((len(result), 0)))
+    return Samples(col("time"), stack("x", "y"), stack("vx", "vy"), stack("fx", "fy"), col("energy"),
+                   col("active_count").round().astype(np.int32), rows("value"), rows("lambda"),
+                   (rows("active") > 0.5).astype(np.uint8))
 
 
 def fmu_samples(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[Samples]]:
     """Row names and the (single) sample block of an FMU run of `scenario`."""
     kind = {"fmu-cs": "cs", "fmu-me": "me"}[backend]
-    controller = build_controller(scenario.formulation, scenario.n_agents, system_name(scenario.formulation, scenario.n_agents))
+    names = row_names(scenario.formulation, scenario.n_agents)
     loaded = load(cached_fmu(scenario.formulation, scenario.n_agents, kind), kind)
-    result = simulate_loaded(loaded, scenario, controller.n_rows)
-    p = scenario_parameters(controller, scenario)
+    result = simulate_loaded(loaded, scenario, len(names))
     _check_finite(result, loaded)
-    return controller.names, iter([to_samples(result, scenario, controller.names, controller.step, p)])
+    return names, iter([to_samples(result, scenario.n_agents, len(names))])
+
+
+@lru_cache(maxsize=None)
+def row_names(formulation: str, n_agents: int) -> list[str]:
+    return build_controller(formulation, n_agents, system_name(formulation, n_agents)).names
 
 
 def _check_finite(result: np.ndarray, loaded: LoadedFMU) -> None:
