@@ -15,7 +15,7 @@ import numpy as np
 
 from .agents import PairConstraint, component_pair, norm_pair, pair_constraints, pair_rows, pairs, partitioned_row
 from .constraint import Row
-from .kkt import STEP_INPUTS, Controller, StepResult, evaluate_step, kkt_function
+from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
 from .scenario import FORMULATIONS as NAMES
 from .system import System
 
@@ -66,12 +66,13 @@ def centralized(pair: PairConstraint, name: str, n_agents: int) -> Controller:
     return Controller(s)
 
 
-def agent_kernel(pair: PairConstraint, name: str, slots: int) -> ca.Function:
+def agent_kernel(pair: PairConstraint, name: str, slots: int, latched: bool = False):
     """One agent's KKT step from its neighbours' relative states (KERNEL_INPUTS).
 
     Slot k holds the pair's dp = p_i - p_j and dv = v_i - v_j (i < j, so both agents decide the
     same branches), both buffers, which side of the pair the agent is (0: i, 1: j) and whether
-    the slot holds a neighbour at all.
+    the slot holds a neighbour at all. With `latched`, returns (kernel with a `mode` input,
+    its relations Function) as kkt.latched_kkt_function does.
     """
     mass, omega, zeta = ca.SX.sym("mass"), ca.SX.sym("omega"), ca.SX.sym("zeta")
     dp, dv = ca.SX.sym("dp", 2 * slots), ca.SX.sym("dv", 2 * slots)
@@ -88,7 +89,8 @@ def agent_kernel(pair: PairConstraint, name: str, slots: int) -> ca.Function:
             g, c, A, b, active = ca.substitute([row.g, row.c, A, row.b_hat, row.active], *relative)
             kernel_rows.append(Row(f"{row.name}#{k}", g, c, A, b, ca.logic_and(active, valid[k] > 0.5)))
     inputs = [mass, omega, zeta, dp, dv, r_i, r_j, side, valid]
-    return kkt_function(f"{name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), ca.SX.zeros(2), kernel_rows)
+    build = latched_kkt_function if latched else kkt_function
+    return build(f"{name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), ca.SX.zeros(2), kernel_rows)
 
 
 class DecentralizedController:
@@ -96,6 +98,7 @@ class DecentralizedController:
 
     def __init__(self, pair: PairConstraint, name: str, n_agents: int) -> None:
         self.system = s = agent_system(name, n_agents)
+        self.pair = pair
         slots = max(n_agents - 1, 1)
         self.kernel = agent_kernel(pair, name, slots)
         axes = [row.axis for row in pair(ca.SX.sym("dp", 2), ca.SX.sym("r", 2), ca.SX.sym("r", 2))]
@@ -133,15 +136,34 @@ class DecentralizedController:
         outs = [ca.horzcat(*cols[k]) for k in KERNEL_INPUTS]
         return ca.Function(f"{s.name}_gather", [s.q, s.qd, s.t, s.p], outs, STEP_INPUTS, KERNEL_INPUTS)
 
-    def _step_function(self, n_agents: int, slots: int) -> ca.Function:
+    def _args(self) -> list[ca.MX]:
         s = self.system
-        gather = self._gather(n_agents, slots)
-        args = [ca.MX.sym(nm, *x.shape) for nm, x in zip(STEP_INPUTS, (s.q, s.qd, s.t, s.p))]
-        qdd, lam, f_c, active, reg, g = self.kernel.map(n_agents, "serial")(*gather(*args))
-        outs = [ca.vec(qdd), ca.vec(lam), ca.vec(f_c), ca.vec(active), ca.mmax(reg), ca.vec(g)]
-        return ca.Function(f"{s.name}_kkt_step", args, outs, STEP_INPUTS, list(self.step_output_names))
+        return [ca.MX.sym(nm, *x.shape) for nm, x in zip(STEP_INPUTS, (s.q, s.qd, s.t, s.p))]
 
-    step_output_names = ("qdd", "lam", "f_c", "active", "regularized", "g")
+    def _step_function(self, n_agents: int, slots: int) -> ca.Function:
+        args = self._args()
+        gathered = self._gather(n_agents, slots)(*args)
+        return self._stepped(self.kernel.map(n_agents, "serial")(*gathered), args)
+
+    def _stepped(self, outs, args, extra=()) -> ca.Function:
+        qdd, lam, f_c, active, reg, g = outs
+        outs = [ca.vec(qdd), ca.vec(lam), ca.vec(f_c), ca.vec(active), ca.mmax(reg), ca.vec(g)]
+        names = [*STEP_INPUTS, *(nm for nm, _ in extra)]
+        return ca.Function(f"{self.system.name}_kkt_step", [*args, *(x for _, x in extra)], outs, names, STEP_OUTPUTS)
+
+    def latched(self) -> tuple[ca.Function, ca.Function]:
+        """(step with a `mode` input, relations), every agent's kernel latched on its own copy
+        of its pairs' relations (both agents of a pair see the same values, so they agree)."""
+        n = self.system.n // 2
+        slots = max(n - 1, 1)
+        kernel, relations = agent_kernel(self.pair, self.system.name, slots, latched=True)
+        n_rel = kernel.sparsity_in("mode").numel()
+        args = self._args()
+        gathered = self._gather(n, slots)(*args)
+        mode = ca.MX.sym("mode", n_rel * n)
+        step = self._stepped(kernel.map(n, "serial")(*gathered, ca.reshape(mode, n_rel, n)), args, [("mode", mode)])
+        z, r = relations.map(n, "serial")(*gathered)
+        return step, ca.Function(f"{self.system.name}_relations", args, [ca.vec(z), ca.vec(r)], STEP_INPUTS, ["z", "r"])
 
     def __call__(self, q, qd, t: float, p=None) -> StepResult:
         return evaluate_step(self.step, q, qd, t, self.system.parameter_vector() if p is None else p)

@@ -26,6 +26,7 @@ import casadi as ca
 import numpy as np
 
 from .constraint import Row
+from .relations import find_relations, replace_relations, switching_function
 from .system import System
 
 # eps relative to the mean squared row norm in the mass metric; iterations of the proximal step.
@@ -88,6 +89,24 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     return ca.Function(name, mx, outs, list(input_names), STEP_OUTPUTS)
 
 
+def latched_kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
+                         M: ca.SX, f: ca.SX, rows: Sequence[Row]) -> tuple[ca.Function, ca.Function]:
+    """The KKT step with its relations latched (see relations.py), for event-driven solvers.
+
+    Returns the step with one more input `mode` (the latched relation values) and the
+    relations Function (inputs) -> (z, r): switching functions and live relation values.
+    """
+    parts = [M, f] + [x for row in rows for x in (row.g, row.c, row.A, row.b_hat, row.active)]
+    relations = find_relations(parts)
+    mode = ca.SX.sym("mode", len(relations))
+    M, f, *flat = replace_relations(parts, relations, mode)
+    latched = [Row(row.name, *flat[5 * k:5 * k + 5]) for k, row in enumerate(rows)]
+    step = kkt_function(name, [*inputs, mode], [*input_names, "mode"], M, f, latched)
+    z = ca.vertcat(*(switching_function(r) for r in relations)) if relations else ca.SX(0, 1)
+    r = ca.vertcat(*relations) if relations else ca.SX(0, 1)
+    return step, ca.Function(f"{name}_relations", list(inputs), [z, r], list(input_names), ["z", "r"])
+
+
 def evaluate_step(step: ca.Function, q, qd, t: float, p) -> StepResult:
     """Call a KKT step Function and return numpy arrays."""
     qdd, lam, f_c, active, reg, g = (np.asarray(x, dtype=float).ravel() for x in step(q, qd, t, p))
@@ -107,6 +126,12 @@ class Controller:
             f"{s.name}_rows", args, [s.mass_matrix, s.forces, A, b, g, c, active],
             STEP_INPUTS, ["M", "f", "A", "b_hat", "g", "c", "active"])
         self.step = kkt_function(f"{s.name}_kkt_step", args, STEP_INPUTS, s.mass_matrix, s.forces, self.rows)
+
+    def latched(self) -> tuple[ca.Function, ca.Function]:
+        """(step with a `mode` input, relations): the law for model exchange (relations.py)."""
+        s = self.system
+        return latched_kkt_function(f"{s.name}_kkt_step", [s.q, s.qd, s.t, s.p], STEP_INPUTS,
+                                    s.mass_matrix, s.forces, self.rows)
 
     @property
     def n_rows(self) -> int:
