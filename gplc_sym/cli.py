@@ -9,7 +9,6 @@ import time
 from pathlib import Path
 
 from .analysis import select
-from .results import ResultExistsError
 from .scenario import ScenarioError, formulation_name, load_scenario
 
 BAD_INPUT, FAILURE = 2, 1
@@ -59,6 +58,16 @@ def cmd_simulate(args) -> int:
     return 0
 
 
+def cmd_build(args) -> int:
+    from .fmu.products import build_for_scenario
+    scenario = load_scenario(args.scenario, args.formulation, args.set or ())
+    start = time.perf_counter()
+    path = build_for_scenario(scenario, args.kind, Path(args.out), force=args.force)
+    print(f"{path}: {args.kind} FMU of {scenario.name} ({scenario.formulation}, {scenario.n_agents} agents), "
+          f"built in {time.perf_counter() - start:.2f} s")
+    return 0
+
+
 def cmd_analyze(args) -> int:
     try:
         sel = select(args.formulation, args.zeta, args.speed, args.buffer, args.min_distance)
@@ -76,6 +85,30 @@ def cmd_analyze(args) -> int:
     return 0
 
 
+def cmd_paper(args) -> int:
+    from .paper import DEFAULT_BACKEND, OutputExistsError, reproduce
+    try:
+        reproduce(Path(args.out), quick=args.quick, backend=args.backend or DEFAULT_BACKEND, force=args.force)
+    except OutputExistsError as exc:
+        raise BadInput(str(exc)) from None
+    return 0
+
+
+def cmd_plot(args) -> int:
+    from .results import read_run
+    runs = []
+    for path in args.runs:
+        try:
+            runs.append(read_run(path))
+        except FileNotFoundError:
+            raise BadInput(f"{path}: no such file") from None
+        except ValueError as exc:  # read_run's message already names the file
+            raise BadInput(str(exc)) from None
+    from .plots import runs_figure
+    print(runs_figure(runs, Path(args.out)))
+    return 0
+
+
 def parser() -> argparse.ArgumentParser:
     p = _Parser(prog="gplc", description="Constraint-defined control of multi-agent robots (GPLC).")
     sub = p.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -89,6 +122,17 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--force", action="store_true", help="overwrite an existing result file")
     s.set_defaults(func=cmd_simulate)
 
+    b = sub.add_parser("build", help="build an FMU (FMI 2.0) of a scenario's control law")
+    b.add_argument("scenario", help="scenario file (TOML); its values become the FMU's defaults")
+    b.add_argument("--formulation", type=_formulation, help="override the scenario's formulation (name or 1-4)")
+    b.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key (repeatable)")
+    b.add_argument("--kind", choices=("cs", "me", "controller", "plant"), default="cs",
+                   help="cs: closed loop for co-simulation (default); me: model exchange; "
+                        "controller: the law alone; plant: double-integrator agents with force inputs")
+    b.add_argument("--out", default=".", help="output folder (default: current folder)")
+    b.add_argument("--force", action="store_true", help="overwrite an existing FMU")
+    b.set_defaults(func=cmd_build)
+
     a = sub.add_parser("analyze", help="analytic omega_crit and omega_min for a head-on pair (eq. 24-26)")
     a.add_argument("--formulation", type=_formulation, required=True)
     a.add_argument("--zeta", type=_positive, required=True)
@@ -97,6 +141,19 @@ def parser() -> argparse.ArgumentParser:
     a.add_argument("--min-distance", type=float, default=None, help="minimum distance D [m] (default r)")
     a.add_argument("--json", action="store_true", help="print one JSON object")
     a.set_defaults(func=cmd_analyze)
+
+    r = sub.add_parser("paper", help="reproduce Section 4 of the paper: runs, figures, GIFs, parameter map, report")
+    r.add_argument("--out", default="results/paper", help="output folder (default: results/paper)")
+    r.add_argument("--quick", action="store_true", help="small parameter map and short GIFs (for tests)")
+    r.add_argument("--backend", choices=("python", "fmu-cs"), default=None,
+                   help="simulation backend (default: gplc_sym.paper.DEFAULT_BACKEND)")
+    r.add_argument("--force", action="store_true", help="overwrite the files of an earlier reproduction")
+    r.set_defaults(func=cmd_paper)
+
+    g = sub.add_parser("plot", help="plot trajectories, energy and control forces of run files")
+    g.add_argument("runs", nargs="+", metavar="RUN.h5", help="result files (HDF5)")
+    g.add_argument("--out", required=True, metavar="FIGURE.png", help="figure file to write")
+    g.set_defaults(func=cmd_plot)
     return p
 
 
@@ -104,7 +161,7 @@ def main(argv: list[str] | None = None) -> int:
     try:
         args = parser().parse_args(argv)
         return args.func(args)
-    except (BadInput, ScenarioError, ResultExistsError) as exc:
+    except (BadInput, ScenarioError, FileExistsError) as exc:  # FileExistsError: ours, on user files
         print(f"gplc: error: {exc}", file=sys.stderr)
         return BAD_INPUT
     except KeyboardInterrupt:

@@ -80,8 +80,15 @@ def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) 
     return path
 
 
-def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path) -> Path:
+class FMUExistsError(FileExistsError):
+    """The FMU to build is already there and the user did not ask to replace it."""
+
+
+def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path, force: bool = False) -> Path:
     """`gplc build`: the FMU of `kind` for the scenario, its values as defaults, in out_dir."""
     info, functions = model_for(scenario.formulation, scenario.n_agents, kind, scenario)
-    out_dir.mkdir(parents=True, exist_ok=True)
-    return build_fmu(info, functions, out_dir / f"{info.identifier}.fmu", step=scenario.step)
+    out = Path(out_dir) / f"{info.identifier}.fmu"
+    if out.exists() and not force:
+        raise FMUExistsError(f"{out}: exists; pass --force to overwrite it")
+    out.parent.mkdir(parents=True, exist_ok=True)
+    return build_fmu(info, functions, out, step=scenario.step)
