@@ -147,7 +147,7 @@ class DecentralizedController:
 
     def _stepped(self, outs, args, extra=()) -> ca.Function:
         qdd, lam, f_c, active, reg, g = outs
-        outs = [ca.vec(qdd), ca.vec(lam), ca.vec(f_c), ca.vec(active), ca.mmax(reg), ca.vec(g)]
+        outs = [ca.densify(ca.vec(x)) for x in (qdd, lam, f_c, active, ca.mmax(reg), g)]
         names = [*STEP_INPUTS, *(nm for nm, _ in extra)]
         return ca.Function(f"{self.system.name}_kkt_step", [*args, *(x for _, x in extra)], outs, names, STEP_OUTPUTS)
 

@@ -86,7 +86,7 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     else:
         qdd, lam, regularized = _proximal_kkt(M, f, A, b, active)
         outs = [qdd, lam, -ca.mtimes(A.T, lam), active, regularized, g]
-    return ca.Function(name, mx, outs, list(input_names), STEP_OUTPUTS)
+    return ca.Function(name, mx, [ca.densify(o) for o in outs], list(input_names), STEP_OUTPUTS)
 
 
 def latched_kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
@@ -109,7 +109,8 @@ def latched_kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequen
 
 def evaluate_step(step: ca.Function, q, qd, t: float, p) -> StepResult:
     """Call a KKT step Function and return numpy arrays."""
-    qdd, lam, f_c, active, reg, g = (np.asarray(x, dtype=float).ravel() for x in step(q, qd, t, p))
+    # outputs are dense, so nonzeros() is every entry (and much cheaper than a numpy conversion)
+    qdd, lam, f_c, active, reg, g = (np.array(x.nonzeros()) for x in step(q, qd, t, p))
     return StepResult(qdd, lam, f_c, active, bool(reg[0] > 0.5), g)
 
 
