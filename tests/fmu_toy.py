@@ -4,7 +4,9 @@ A damped oscillator m x'' = -k x - c x' + F with an energy-like extra state (the
 the damper, e' = c v^2), outputs the position and the quality factor Q = sqrt(k m) / c (which
 is infinite for c = 0: the model's way to produce a non-finite result), and one event
 indicator z = x. The controller toy is y = -k u, plus a structurally zero output that
-exercises the densification of sparse outputs.
+exercises the densification of sparse outputs. Two Model Exchange toys latch relations
+(model.h): a bang-bang mass x'' = -a sign(x), and a chain of relays, each the latched value
+of the one before, that exercises the NM + 1 bound of the relation iterations.
 """
 
 from __future__ import annotations
@@ -109,5 +111,86 @@ def stateless(identifier: str, kind: str) -> tuple[ModelInfo, ca.Function]:
         outputs=(Variable("clock", "time", "s"), Variable('root%??="', "sqrt(t - 1)")),
         n_event_indicators=z.numel(),
         generator=GENERATOR,
+    )
+    return info, function
+
+
+def bang_bang(identifier: str) -> tuple[ModelInfo, ca.Function]:
+    """x'' = -a while the latched relation x >= 0 holds, +a while it does not; z = x.
+
+    From x0 > 0, v0 = 0 it swings between two parabolas (bang_bang_motion); from x0 = v0 = 0
+    the relation starts true and the mass falls, x = -a t^2 / 2, forever: z leaves the
+    switching surface without crossing it, so the relation is never re-evaluated.
+    """
+    p, t = ca.SX.sym("p", 3), ca.SX.sym("t")
+    x, u, m = ca.SX.sym("x", 2), ca.SX.sym("u", 0, 1), ca.SX.sym("m", 1)
+    force = ca.if_else(m[0] > 0.5, -p[0], p[0])
+    function = ca.Function(f"{identifier}_model", [p, t, x, u, m],
+                           [ca.vertcat(x[1], force), force, x[0], x[0] >= 0],
+                           ["p", "t", "x", "u", "m"], ["dx", "y", "z", "r"])
+    info = ModelInfo(
+        identifier=identifier,
+        description="unit mass pushed towards x = 0 by a force of constant magnitude",
+        kind="me",
+        parameters=(Variable("a", "force magnitude", "N", 1.0),
+                    Variable("x0", "initial position", "m", 0.5),
+                    Variable("v0", "initial velocity", "m/s", 0.0)),
+        positive=(0,),
+        states=(Variable("x", "position", "m"), Variable("v", "velocity", "m/s")),
+        state_start=(1, 2),
+        inputs=(),
+        outputs=(Variable("force", "the force of the latched relation", "N"),),
+        n_event_indicators=1,
+        generator=GENERATOR,
+        n_relations=1,
+    )
+    return info, function
+
+
+def bang_bang_motion(t: np.ndarray, amplitude: float, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Exact (x, v) of bang_bang from x0 = amplitude > 0, v0 = 0: x crosses 0 at odd
+    multiples of T = sqrt(2 amplitude / a) and the period is 4 T."""
+    quarter = np.sqrt(2 * amplitude / a)
+    phase = np.mod(t + quarter, 4 * quarter) - quarter  # in [-T, 3T); 0 at a maximum
+    falling = phase < quarter
+    x = np.where(falling, amplitude - a * phase**2 / 2, -amplitude + a * (phase - 2 * quarter)**2 / 2)
+    v = np.where(falling, -a * phase, a * (phase - 2 * quarter))
+    return x, v
+
+
+RELAYS = 4
+
+
+def relays(identifier: str) -> tuple[ModelInfo, ca.Function]:
+    """A chain of RELAYS relations, r[i] = (m[i-1] > 0.5), outputs y = m, z = t - 1.
+
+    Relay 0 switches on at t >= 1 and then holds itself on (r0 = t >= 1 or m0), so only a
+    restart from m = 0 turns it off again. Each evaluation moves a change one relay down the
+    chain: from m = 0 at t >= 1 it settles in exactly RELAYS + 1 evaluations, the bound of
+    model.h. With the parameter `flip` set, the last relay negates itself once it is reached
+    and the chain never settles.
+    """
+    p, t = ca.SX.sym("p", 1), ca.SX.sym("t")
+    x, u, m = ca.SX.sym("x", 0, 1), ca.SX.sym("u", 0, 1), ca.SX.sym("m", RELAYS)
+    first = ca.logic_or(t >= 1, m[0] > 0.5)
+    last = ca.logic_and(m[RELAYS - 2] > 0.5, ca.logic_or(p[0] < 0.5, m[RELAYS - 1] < 0.5))
+    r = ca.vertcat(first, *[m[i] > 0.5 for i in range(RELAYS - 2)], last)
+    # relation i's switching function is z[i]; the relays that follow another one never cross
+    z = ca.vertcat(t - 1, *[ca.SX(1.0)] * (RELAYS - 1))
+    function = ca.Function(f"{identifier}_model", [p, t, x, u, m], [ca.SX(0, 1), m, z, r],
+                           ["p", "t", "x", "u", "m"], ["dx", "y", "z", "r"])
+    info = ModelInfo(
+        identifier=identifier,
+        description="a chain of latched relations",
+        kind="me",
+        parameters=(Variable("flip", "1: the last relay negates itself", start=0.0),),
+        positive=(),
+        states=(),
+        state_start=(),
+        inputs=(),
+        outputs=tuple(Variable(f"relay{i}", f"latched relation {i}") for i in range(RELAYS)),
+        n_event_indicators=RELAYS,
+        generator=GENERATOR,
+        n_relations=RELAYS,
     )
     return info, function

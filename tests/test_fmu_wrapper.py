@@ -1,6 +1,7 @@
 """The C side of the product: CasADi bundles, the FMI 2.0 wrapper, the FMU build.
 
-Toy models (tests/fmu_toy.py) are built once per module as cs, me and controller FMUs. For
+Toy models (tests/fmu_toy.py) are built once per module as cs, me and controller FMUs, plus
+two Model Exchange FMUs with latched relations (bang, relays). For
 the low-level checks each FMU is extracted and instantiated once and reset() between checks
 (DESIGN.md pitfall: logger callbacks across many fmpy instances in one process).
 """
@@ -8,6 +9,7 @@ the low-level checks each FMU is extracted and instantiated once and reset() bet
 from __future__ import annotations
 
 import ctypes
+import dataclasses
 import math
 import os
 import shutil
@@ -31,6 +33,7 @@ import fmu_toy  # noqa: E402
 
 from gplc_sym.codegen import CodegenError, generate_bundle, generate_c, write_bundle  # noqa: E402
 from gplc_sym.fmu import BuildError, build_fmu, build_runner, compile_flags  # noqa: E402
+from gplc_sym.fmu.contract import check_function, check_info  # noqa: E402
 
 STEP = 0.01
 FMI_ERROR = 3
@@ -38,6 +41,10 @@ FMI_ERROR = 3
 K, C, M = 0, 1, 2
 CS_STEP, CS_X, CS_F, CS_Y = 5, 6, 12, 13
 ME_F = 11
+# bang: p a, x0, v0; x, v; der(x), der(v); y force. relays: p flip; y relay0..relay3.
+BANG_X0, BANG_FORCE = 1, 7
+RELAY_FLIP, RELAY_Y = 0, [1, 2, 3, 4]
+BUILT = ("cs", "me", "controller", "bang", "relays")
 
 
 def _build(toy: tuple, out: Path, **options) -> Path:
@@ -47,12 +54,14 @@ def _build(toy: tuple, out: Path, **options) -> Path:
 
 @pytest.fixture(scope="module")
 def built(tmp_path_factory) -> dict[str, Path]:
-    """The three toy FMUs."""
+    """The toy FMUs, by the names of BUILT."""
     out = tmp_path_factory.mktemp("fmus")
     return {
         "cs": _build(fmu_toy.oscillator("osc_cs", "cs"), out / "osc_cs.fmu", step=STEP),
         "me": _build(fmu_toy.oscillator("osc_me", "me"), out / "osc_me.fmu"),
         "controller": _build(fmu_toy.controller("ctl"), out / "ctl.fmu"),
+        "bang": _build(fmu_toy.bang_bang("bang"), out / "bang.fmu"),
+        "relays": _build(fmu_toy.relays("relays"), out / "relays.fmu"),
     }
 
 
@@ -93,6 +102,16 @@ def me(built):
 @pytest.fixture(scope="module")
 def controller(built):
     yield from _loaded(built["controller"], FMU2Slave)
+
+
+@pytest.fixture(scope="module")
+def bang(built):
+    yield from _loaded(built["bang"], FMU2Model)
+
+
+@pytest.fixture(scope="module")
+def relays(built):
+    yield from _loaded(built["relays"], FMU2Model)
 
 
 def _start(fmu, parameters: dict[int, float] | None = None) -> None:
@@ -160,12 +179,12 @@ def test_bundle_needs_exactly_its_extra_flag(tmp_path):
 
 # ---------------------------------------------------------------- the FMU files
 
-@pytest.mark.parametrize("kind", ["cs", "me", "controller"])
+@pytest.mark.parametrize("kind", BUILT)
 def test_fmpy_validation_passes(built, kind):
     assert validate_fmu(str(built[kind])) == []
 
 
-@pytest.mark.parametrize("kind", ["cs", "me", "controller"])
+@pytest.mark.parametrize("kind", BUILT)
 def test_fmutool_check_passes(built, kind):
     result = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox.cli.fmutool",
                              "-input", str(built[kind]), "-check"], capture_output=True, text=True)
@@ -173,7 +192,7 @@ def test_fmutool_check_passes(built, kind):
     assert result.returncode == 0 and "ERROR" not in log, log
 
 
-@pytest.mark.parametrize("kind", ["cs", "me", "controller"])
+@pytest.mark.parametrize("kind", BUILT)
 def test_only_fmi2_symbols_are_exported(built, kind, tmp_path):
     with zipfile.ZipFile(built[kind]) as archive:
         name = next(n for n in archive.namelist() if n.endswith(".so"))
@@ -378,6 +397,162 @@ def test_stateless_models_build_run_and_escape_names(tmp_path, capsys):
     finally:
         model.freeInstance()
         shutil.rmtree(directory, ignore_errors=True)
+
+
+# ---------------------------------------------------------------- latched relations
+
+def test_relations_are_checked_in_python():
+    info, function = fmu_toy.bang_bang("bang")
+    check_info(info, STEP)
+    check_function(info, function)
+    with pytest.raises(ValueError, match="only kind 'me' can latch relations"):
+        check_info(dataclasses.replace(info, kind="cs"), STEP)
+    with pytest.raises(ValueError, match="n_relations = -1 is negative"):
+        check_info(dataclasses.replace(info, n_relations=-1), STEP)
+    with pytest.raises(ValueError, match=r"must be \(p, t, x, u\) -> \(dx, y, z\) for n_relations = 0"):
+        check_function(dataclasses.replace(info, n_relations=0), function)
+    with pytest.raises(ValueError, match=r"input m has shape \(1, 1\), expected \(2, 1\)"):
+        check_function(dataclasses.replace(info, n_relations=2), function)
+    oscillator_info, oscillator = fmu_toy.oscillator("osc", "me")
+    with pytest.raises(ValueError, match=r"must be \(p, t, x, u, m\) -> \(dx, y, z, r\)"):
+        check_function(dataclasses.replace(oscillator_info, n_relations=1), oscillator)
+
+
+@pytest.mark.parametrize("amplitude,a", [(0.37, 1.3), (0.5, 1.0)])
+def test_bang_bang_follows_the_analytic_parabolas(built, amplitude, a):
+    """Events where x crosses 0, x and v exact between them, outputs from the latched relation.
+
+    (0.37, 1.3): the crossing times T (2 k + 1), T = sqrt(2 x0 / a), are irrational, no event
+    lands exactly on x == 0. (0.5, 1.0): CVode integrates the parabolas exactly and stops
+    exactly on x == 0.0, where x >= 0 still holds; the relation must take the far side
+    anyway (the state arrived from x > 0), or the mass would fall forever.
+    """
+    result = fmpy.simulate_fmu(str(built["bang"]), stop_time=10.0, output_interval=0.01, solver="CVode",
+                               relative_tolerance=1e-11, start_values={"x0": amplitude, "a": a},
+                               output=["x", "v", "force"])
+    t = result["time"]
+    x, v = fmu_toy.bang_bang_motion(t, amplitude, a)
+    np.testing.assert_allclose(result["x"], x, rtol=0, atol=1e-6)
+    np.testing.assert_allclose(result["v"], v, rtol=0, atol=1e-6)
+    quarter = math.sqrt(2 * amplitude / a)
+    crossings = quarter * np.arange(1, 10.0 / quarter, 2)
+    before = np.flatnonzero(np.diff(t) == 0)  # fmpy samples an event before and after it
+    assert len(crossings) >= 5
+    np.testing.assert_allclose(t[before], crossings, rtol=0, atol=1e-6)
+    # Falling first: the force is -a up to the first crossing, then alternates.
+    sign = (-1.0) ** np.arange(len(crossings))
+    np.testing.assert_array_equal(result["force"][before], -a * sign)
+    np.testing.assert_array_equal(result["force"][before + 1], a * sign)
+
+
+# Run in a child process, so that chattering fails the test after 20 s instead of hanging it.
+_ON_THE_SURFACE = """
+import sys
+import fmpy
+import numpy as np
+result = fmpy.simulate_fmu(sys.argv[1], stop_time=10.0, output_interval=0.01, solver="CVode",
+                           relative_tolerance=1e-11, start_values={"x0": 0.0, "v0": 0.0},
+                           output=["x", "force"])
+np.save(sys.argv[2], result)
+"""
+
+
+def test_a_state_on_the_switching_surface_does_not_chatter(built, tmp_path):
+    """x0 = v0 = 0: the relation x >= 0 holds initially, so the force is -1 and the mass falls,
+    x = -t^2 / 2: z = x leaves 0 without crossing it, and no event happens.
+
+    With a live relation, if_else(x >= 0, -1, 1) without latching, CVode fails instead near
+    t = 8 ("the corrector convergence test failed repeatedly or with |h| = hmin").
+    """
+    out = tmp_path / "result.npy"
+    subprocess.run([sys.executable, "-c", _ON_THE_SURFACE, str(built["bang"]), str(out)], check=True,
+                   timeout=20)
+    result = np.load(out)
+    t = result["time"]
+    assert t[-1] == pytest.approx(10.0) and np.all(np.diff(t) > 0)
+    assert np.all(result["x"][1:] < 0)
+    np.testing.assert_allclose(result["x"], -t**2 / 2, rtol=0, atol=1e-6)
+    np.testing.assert_array_equal(result["force"], -1.0)
+
+
+def test_relations_change_only_in_event_mode(bang):
+    model = bang.fmu
+    dx, z = (ctypes.c_double * 2)(), (ctypes.c_double * 1)()
+
+    def derivatives():
+        model.getDerivatives(dx, 2)
+        return list(dx)
+
+    def states(x, v):
+        model.setContinuousStates((ctypes.c_double * 2)(x, v), 2)
+
+    _start(model)
+    model.enterContinuousTimeMode()
+    states(-0.25, 0.0)
+    assert derivatives() == [0.0, -1.0]  # still the latched x >= 0
+    model.getEventIndicators(z, 1)
+    assert list(z) == [-0.25]
+    assert model.completedIntegratorStep() == (False, False)
+    model.enterEventMode()
+    assert model.newDiscreteStates() == (True, False, False, False, False, 0.0)
+    assert derivatives() == [0.0, 1.0]
+    assert model.getReal([BANG_FORCE]) == [1.0]
+    assert model.newDiscreteStates() == (False, False, False, False, False, 0.0)
+    # Exactly on the surface the relation's own value decides: x >= 0 holds at x == 0,
+    # whichever way the state is moving.
+    model.enterContinuousTimeMode()
+    states(0.0, -1.0)
+    model.enterEventMode()
+    assert model.newDiscreteStates()[0] and derivatives() == [-1.0, -1.0]
+    _start(model, {BANG_X0: -0.5})
+    assert model.getReal([BANG_FORCE]) == [1.0]
+
+
+def _initialize_at(model, time: float, parameters: dict[int, float]) -> None:
+    model.reset()
+    model.setupExperiment(startTime=time)
+    model.setReal(list(parameters), list(parameters.values()))
+    model.enterInitializationMode()
+
+
+def test_relations_settle_within_nm_plus_one_iterations(relays, capsys):
+    model = relays.fmu
+    off, on = [0.0] * fmu_toy.RELAYS, [1.0] * fmu_toy.RELAYS
+    settled = (False, False, False, False, False, 0.0)
+    _start(model)
+    assert model.getReal(RELAY_Y) == off
+    model.enterContinuousTimeMode()
+    model.setTime(1.5)
+    assert model.getReal(RELAY_Y) == off  # relay 0 is live at t >= 1 but latched only at an event
+    model.enterEventMode()
+    steps = [model.newDiscreteStates() for _ in range(fmu_toy.RELAYS + 1)]
+    assert steps == [(True, *settled[1:])] * fmu_toy.RELAYS + [settled]
+    assert model.getReal(RELAY_Y) == on
+    _start(model)  # relay 0 holds itself on; only initialization's restart from m = 0 clears it
+    assert model.getReal(RELAY_Y) == off
+    _initialize_at(model, 2.0, {})
+    assert model.getReal(RELAY_Y) == on  # settled in initialization mode, in exactly NM + 1 evaluations
+    model.exitInitializationMode()
+    assert model.newDiscreteStates() == settled
+    _initialize_at(model, 2.0, {RELAY_FLIP: 1.0})
+    _fails(model.exitInitializationMode, capsys,
+           "fmi2ExitInitializationMode: relations do not settle at t=2: still changing after 5 evaluations")
+    _start(model, {RELAY_FLIP: 1.0})
+    model.enterContinuousTimeMode()
+    model.setTime(1.5)
+    model.enterEventMode()
+    assert all(model.newDiscreteStates()[0] for _ in range(fmu_toy.RELAYS))
+    _fails(model.newDiscreteStates, capsys,
+           "fmi2NewDiscreteStates: relations do not settle at t=1.5: still changing after 5 event iterations")
+
+
+def test_fmpy_iterates_the_relations_at_an_event(built):
+    result = fmpy.simulate_fmu(str(built["relays"]), stop_time=2.0, output_interval=0.3, solver="CVode")
+    t = result["time"]
+    event = np.flatnonzero(np.diff(t) == 0)
+    assert len(event) == 1 and t[event[0]] == pytest.approx(1.0, abs=1e-9)
+    for name in (f"relay{i}" for i in range(fmu_toy.RELAYS)):
+        np.testing.assert_array_equal(result[name], np.arange(len(t)) > event[0])
 
 
 # ---------------------------------------------------------------- without Python

@@ -1,9 +1,10 @@
 """The model contract on the Python side (its C side is model.h).
 
-A model is ONE CasADi Function `<identifier>_model(p, t, x, u) -> (dx, y, z)`; `ModelInfo`
-names and describes its variables. Everything here is checked before any C is written, so a
-bad model fails in Python with a message that names the culprit, not in the C compiler or,
-worse, inside an importer.
+A model is ONE CasADi Function `<identifier>_model(p, t, x, u) -> (dx, y, z)` or, for a
+Model Exchange model with latched relations, `<identifier>_model(p, t, x, u, m) -> (dx, y,
+z, r)` (model.h gives the semantics); `ModelInfo` names and describes its variables.
+Everything here is checked before any C is written, so a bad model fails in Python with a
+message that names the culprit, not in the C compiler or, worse, inside an importer.
 """
 
 from __future__ import annotations
@@ -17,6 +18,8 @@ import casadi as ca
 KINDS = ("cs", "me", "controller")
 MODEL_INPUTS = ("p", "t", "x", "u")
 MODEL_OUTPUTS = ("dx", "y", "z")
+# The extra input and output of a model with latched relations (model.h).
+RELATION_INPUT, RELATION_OUTPUT = "m", "r"
 STEP_NAME = "step"
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -39,7 +42,8 @@ class ModelInfo:
     kind: "cs" (Co-Simulation; the FMU integrates the states with RK4), "me" (Model Exchange)
     or "controller" (Co-Simulation without states: outputs follow parameters and inputs).
     positive: indices of the parameters that must be > 0. state_start: per state, the index of
-    the parameter holding its initial value, or -1 for 0.0.
+    the parameter holding its initial value, or -1 for 0.0. n_relations: how many latched
+    relations the model function takes as `m` and returns as `r` (kind "me" only; model.h).
     """
 
     identifier: str
@@ -53,11 +57,19 @@ class ModelInfo:
     outputs: tuple[Variable, ...]
     n_event_indicators: int
     generator: str
+    n_relations: int = 0
 
 
 def model_name(info: ModelInfo) -> str:
     """The CasADi Function name the contract requires; it prefixes every C entry point."""
     return f"{info.identifier}_model"
+
+
+def model_signature(info: ModelInfo) -> tuple[tuple[str, ...], tuple[str, ...]]:
+    """The names of the model function's inputs and outputs; relations add m and r."""
+    if info.n_relations > 0:
+        return (*MODEL_INPUTS, RELATION_INPUT), (*MODEL_OUTPUTS, RELATION_OUTPUT)
+    return MODEL_INPUTS, MODEL_OUTPUTS
 
 
 def derivative_name(state: Variable) -> str:
@@ -92,6 +104,14 @@ def check_info(info: ModelInfo, step: float) -> None:
         raise ValueError(f"{where}: step = {step!r} must be finite and > 0")
     if info.n_event_indicators < 0:
         raise ValueError(f"{where}: n_event_indicators = {info.n_event_indicators} is negative")
+    if info.n_relations < 0:
+        raise ValueError(f"{where}: n_relations = {info.n_relations} is negative")
+    if info.n_relations > 0 and info.kind != "me":
+        raise ValueError(f"{where}: only kind 'me' can latch relations (n_relations = "
+                         f"{info.n_relations}, kind {info.kind!r})")
+    if info.n_event_indicators < info.n_relations:
+        raise ValueError(f"{where}: the first n_relations = {info.n_relations} event indicators are the "
+                         f"relations' switching functions, but there are only {info.n_event_indicators}")
     if not info.outputs and not info.states:
         raise ValueError(f"{where}: a model needs at least one output or state")
     n_p = len(info.parameters)
@@ -132,15 +152,17 @@ def check_function(info: ModelInfo, function: ca.Function) -> None:
     where = f"function {function.name()!r}"
     if function.name() != model_name(info):
         raise ValueError(f"{where}: the model function must be named {model_name(info)!r}")
-    if tuple(function.name_in()) != MODEL_INPUTS or tuple(function.name_out()) != MODEL_OUTPUTS:
-        raise ValueError(f"{where}: signature must be ({', '.join(MODEL_INPUTS)}) -> "
-                         f"({', '.join(MODEL_OUTPUTS)}), got ({', '.join(function.name_in())}) -> "
-                         f"({', '.join(function.name_out())})")
-    sizes_in = (len(info.parameters), 1, len(info.states), len(info.inputs))
-    sizes_out = (len(info.states), len(info.outputs), info.n_event_indicators)
-    for label, sparsities, sizes in (("input", [function.sparsity_in(i) for i in range(4)], sizes_in),
-                                     ("output", [function.sparsity_out(i) for i in range(3)], sizes_out)):
-        names = MODEL_INPUTS if label == "input" else MODEL_OUTPUTS
+    names_in, names_out = model_signature(info)
+    if tuple(function.name_in()) != names_in or tuple(function.name_out()) != names_out:
+        raise ValueError(f"{where}: signature must be ({', '.join(names_in)}) -> "
+                         f"({', '.join(names_out)}) for n_relations = {info.n_relations}, got "
+                         f"({', '.join(function.name_in())}) -> ({', '.join(function.name_out())})")
+    # m and r, when the signature has them, are the last input and output, both NM long.
+    sizes_in = (len(info.parameters), 1, len(info.states), len(info.inputs), info.n_relations)
+    sizes_out = (len(info.states), len(info.outputs), info.n_event_indicators, info.n_relations)
+    for label, sparsities, names, sizes in (
+            ("input", [function.sparsity_in(i) for i in range(len(names_in))], names_in, sizes_in),
+            ("output", [function.sparsity_out(i) for i in range(len(names_out))], names_out, sizes_out)):
         for name, sparsity, size in zip(names, sparsities, sizes):
             if sparsity.shape != (size, 1) and not (size == 0 and sparsity.numel() == 0):
                 raise ValueError(f"{where}: {label} {name} has shape {sparsity.shape}, expected ({size}, 1)")

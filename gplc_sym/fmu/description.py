@@ -11,6 +11,9 @@ Choices that importers and checkers insist on:
 - Inputs carry a start value and no `initial` attribute (FMI 2.0 forbids it for inputs).
 - Parameters are `fixed` with `initial="exact"`: the FMU checks them once, at the end of
   initialization, and refuses to change them afterwards.
+- Latched relations (ModelInfo.n_relations, model.h) are internal discrete states, which
+  FMI 2.0 Model Exchange allows: they have no variables here, and their switching functions
+  are among the model's own event indicators.
 """
 
 from __future__ import annotations

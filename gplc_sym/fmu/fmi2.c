@@ -13,7 +13,9 @@
  *   parameter or step is refused before anything is stored, and a non-finite result of the
  *   model is an error, never a value returned with fmi2OK.
  * - Outputs, derivatives and event indicators are evaluated lazily from the current
- *   (p, t, x, u) when they are read, so a read always matches the state and inputs.
+ *   (p, t, x, u) and the latched relations m when they are read, so a read always matches
+ *   the state and inputs. m changes only in initialization and in fmi2NewDiscreteStates
+ *   (model.h, "Latched relations").
  */
 #include <math.h>
 #include <stdarg.h>
@@ -117,12 +119,16 @@ typedef struct {
     State state;
     const char *fn; /* the fmi2 function running, to prefix messages */
     double time;
-    int dirty;      /* dx, y, z not yet evaluated at the current (p, t, x, u) */
+    int dirty;      /* dx, y, z, r not yet evaluated at the current (p, t, x, u, m) */
     double *v;      /* every variable, indexed by value reference (model.h) */
     double *p, *x, *dx, *u, *y;
     double *z;
     double *k;      /* RK4 stage derivatives k1..k4, NX each */
     double *xs;     /* RK4 stage state */
+    double *m;      /* latched relation values, the model's input m (model.h) */
+    double *r;      /* live relation values of the last evaluation, the model's output r */
+    double *zl;     /* z[0..NM) when m was last latched: the side each relation was decided on */
+    int unsettled;  /* fmi2NewDiscreteStates calls in a row that changed m */
     const casadi_real **arg;
     casadi_real **res;
     casadi_int *iw;
@@ -332,6 +338,7 @@ static void set_defaults(Instance *c)
     }
     c->time = 0.0;
     c->dirty = 1;
+    c->unsettled = 0;
 }
 
 static fmi2Status check_finite(Instance *c, double t, const double *values, int n, long first_vr,
@@ -350,7 +357,7 @@ static fmi2Status check_finite(Instance *c, double t, const double *values, int 
     return fmi2OK;
 }
 
-/* dx = f(p, t, x, u); y and z land in the instance. Fails on any non-finite result. */
+/* dx = f(p, t, x, u, m); y, z and r land in the instance. Fails on any non-finite result. */
 static fmi2Status evaluate(Instance *c, double t, const double *x, double *dx)
 {
     c->arg[0] = c->p;
@@ -360,18 +367,72 @@ static fmi2Status evaluate(Instance *c, double t, const double *x, double *dx)
     c->res[0] = dx;
     c->res[1] = c->y;
     c->res[2] = c->z;
+    /* Only a model with relations has the fifth input and fourth output (model.h). */
+    if (MODEL_NM > 0) {
+        c->arg[4] = c->m;
+        c->res[3] = c->r;
+    }
     if (MODEL_EVAL(c->arg, c->res, c->iw, c->w, c->mem) != 0) {
         return fail(c, "the generated model failed at t=%.17g", t);
     }
     if (check_finite(c, t, dx, MODEL_NX, VR_DX, NULL) != fmi2OK ||
         check_finite(c, t, c->y, MODEL_NY, VR_Y, NULL) != fmi2OK ||
-        check_finite(c, t, c->z, MODEL_NZ, -1, "event indicator") != fmi2OK) {
+        check_finite(c, t, c->z, MODEL_NZ, -1, "event indicator") != fmi2OK ||
+        check_finite(c, t, c->r, MODEL_NM, -1, "relation") != fmi2OK) {
         return fmi2Error;
     }
     return fmi2OK;
 }
 
-/* Bring dx, y, z up to date with (p, t, x, u) before anything reads them. */
+/* Latch the relations from the last evaluation; returns whether m changed (dx, y, z, r are
+   then stale, computed with the old m). Off the surface m = r. At an event located exactly on
+   a relation's surface (z[i] == 0.0, which CVode hits on polynomial trajectories) r would
+   still give the side the state came from and the relation would stick there: the state
+   arrived from the side zl[i] and is crossing, so the relation takes the far side's value,
+   1 - m. A state that was already on the surface at the last latch (zl[i] == 0) keeps m. */
+static int latch(Instance *c, int at_event)
+{
+    int i, changed = 0;
+    for (i = 0; i < MODEL_NM; ++i) {
+        double next = c->r[i];
+        if (at_event && c->z[i] == 0.0) {
+            next = c->zl[i] != 0.0 ? 1.0 - c->m[i] : c->m[i];
+        }
+        changed |= c->m[i] != next;
+        c->m[i] = next;
+        c->zl[i] = c->z[i];
+    }
+    if (changed) {
+        c->dirty = 1;
+    }
+    return changed;
+}
+
+/* Initialization: evaluate and latch until the relations agree with themselves. Each
+   evaluation fixes at least one more level of relations that depend on latched relations,
+   so NM + 1 evaluations settle any acyclic dependence; more means a relation contradicts
+   itself. Starting from m = 0 every time makes the result a function of (p, t, x, u)
+   alone, not of what the importer happened to read during initialization. */
+static fmi2Status settle(Instance *c)
+{
+    int i;
+    for (i = 0; i < MODEL_NM; ++i) {
+        c->m[i] = 0.0;
+    }
+    for (i = 0; i <= MODEL_NM; ++i) {
+        if (evaluate(c, c->time, c->x, c->dx) != fmi2OK) {
+            return fmi2Error;
+        }
+        if (!latch(c, 0)) {
+            c->dirty = 0;
+            return fmi2OK;
+        }
+    }
+    return fail(c, "relations do not settle at t=%.17g: still changing after %d evaluations", c->time,
+                MODEL_NM + 1);
+}
+
+/* Bring dx, y, z, r up to date with (p, t, x, u, m) before anything reads them. */
 static fmi2Status refresh(Instance *c)
 {
     if (!c->dirty) {
@@ -379,6 +440,7 @@ static fmi2Status refresh(Instance *c)
     }
     if (c->state == S_INITIALIZATION) {
         apply_state_start(c);
+        return settle(c);
     }
     if (evaluate(c, c->time, c->x, c->dx) != fmi2OK) {
         return fmi2Error;
@@ -477,7 +539,7 @@ static int allocate_buffers(Instance *c, fmi2String name)
     casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
     size_t n_real;
     MODEL_WORK(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    n_real = (size_t)MODEL_NVR + MODEL_NZ + 5 * (size_t)MODEL_NX + (size_t)sz_w;
+    n_real = (size_t)MODEL_NVR + MODEL_NZ + 5 * (size_t)MODEL_NX + 3 * (size_t)MODEL_NM + (size_t)sz_w;
     c->name = alloc(&c->cb, strlen(name) + 1, 1);
     c->v = alloc(&c->cb, n_real, sizeof(double));
     c->arg = alloc(&c->cb, (size_t)sz_arg, sizeof(const casadi_real *));
@@ -495,7 +557,10 @@ static int allocate_buffers(Instance *c, fmi2String name)
     c->z = c->v + MODEL_NVR;
     c->k = c->z + MODEL_NZ;
     c->xs = c->k + 4 * MODEL_NX;
-    c->w = c->xs + MODEL_NX;
+    c->m = c->xs + MODEL_NX;
+    c->r = c->m + MODEL_NM;
+    c->zl = c->r + MODEL_NM;
+    c->w = c->zl + MODEL_NM;
     return 1;
 }
 
@@ -857,20 +922,48 @@ fmi2Status fmi2EnterEventMode(fmi2Component comp)
         return fmi2Error;
     }
     c->state = S_EVENT;
+    c->unsettled = 0;
+    return fmi2OK;
+}
+
+/* Re-evaluate the relations at the event and latch them; *changed tells whether m moved.
+   A model without relations is not evaluated here, as before relations existed. */
+static fmi2Status update_relations(Instance *c, int *changed)
+{
+    *changed = 0;
+    if (MODEL_NM == 0) {
+        return fmi2OK;
+    }
+    if (refresh(c) != fmi2OK) {
+        return fmi2Error;
+    }
+    *changed = latch(c, 1);
+    c->unsettled = *changed ? c->unsettled + 1 : 0;
+    /* NM changes in a row settle any acyclic dependence (see settle()); the importer would
+       otherwise call forever. */
+    if (c->unsettled > MODEL_NM) {
+        return fail(c, "relations do not settle at t=%.17g: still changing after %d event iterations",
+                    c->time, c->unsettled);
+    }
     return fmi2OK;
 }
 
 fmi2Status fmi2NewDiscreteStates(fmi2Component comp, fmi2EventInfo *eventInfo)
 {
     Instance *c = comp;
+    int changed;
     if (!enter(c, F_NewDiscreteStates)) {
         return fmi2Error;
     }
     if (eventInfo == NULL) {
         return fail(c, "NULL eventInfo");
     }
-    /* No discrete states and no time events: one iteration always converges. */
-    eventInfo->newDiscreteStatesNeeded = fmi2False;
+    if (update_relations(c, &changed) != fmi2OK) {
+        return fmi2Error;
+    }
+    /* The latched relations are the only discrete states, x never jumps and there are no
+       time events: the iteration is over once m is stable. */
+    eventInfo->newDiscreteStatesNeeded = changed ? fmi2True : fmi2False;
     eventInfo->terminateSimulation = fmi2False;
     eventInfo->nominalsOfContinuousStatesChanged = fmi2False;
     eventInfo->valuesOfContinuousStatesChanged = fmi2False;
@@ -900,6 +993,9 @@ fmi2Status fmi2CompletedIntegratorStep(fmi2Component comp, fmi2Boolean noSetFMUS
     if (enterEventMode == NULL || terminateSimulation == NULL) {
         return fail(c, "NULL result pointer");
     }
+    /* Not even when a live relation differs from its latched value: on a switching surface
+       that difference comes and goes with solver noise, and events on it would be chatter
+       again. Only the importer's indicator crossings re-evaluate relations (model.h). */
     *enterEventMode = fmi2False;
     *terminateSimulation = fmi2False;
     return fmi2OK;

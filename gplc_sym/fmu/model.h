@@ -3,17 +3,20 @@
  *
  * A model is ONE CasADi-generated function
  *
- *     <id>_model(p[NP], t, x[NX], u[NU]) -> (dx[NX], y[NY], z[NZ])
+ *     <id>_model(p[NP], t, x[NX], u[NU]) -> (dx[NX], y[NY], z[NZ])               (NM == 0)
+ *     <id>_model(p[NP], t, x[NX], u[NU], m[NM]) -> (dx[NX], y[NY], z[NZ], r[NM])  (NM > 0)
  *
  * p: parameters, t: time, x: continuous states, u: inputs; dx: state derivatives, y: outputs,
- * z: event indicators. Any of NX, NU, NY, NZ may be 0. The wrapper never knows what the
+ * z: event indicators; m: latched relation values, r: live relation values (see "Latched
+ * relations" below). Any of NX, NU, NY, NZ may be 0. The wrapper never knows what the
  * model computes; everything model-specific comes from a generated "config.h", included at
  * the end of this header, that must define:
  *
  *   MODEL_IDENTIFIER        "<id>", the FMI modelIdentifier (string literal)
  *   MODEL_GUID              the GUID of modelDescription.xml (string literal)
  *   MODEL_KIND              MODEL_KIND_CS, MODEL_KIND_ME or MODEL_KIND_CONTROLLER
- *   MODEL_NP, MODEL_NX, MODEL_NU, MODEL_NY, MODEL_NZ    the sizes above (integer literals)
+ *   MODEL_NP, MODEL_NX, MODEL_NU, MODEL_NY, MODEL_NZ, MODEL_NM
+ *                           the sizes above (integer literals)
  *   MODEL_NPOSITIVE         how many parameters must be > 0
  *   MODEL_STEP_DEFAULT      (MODEL_KIND_CS only) the default RK4 substep, s
  *   MODEL_EVAL, MODEL_WORK, MODEL_CHECKOUT, MODEL_RELEASE, MODEL_INCREF, MODEL_DECREF
@@ -50,6 +53,28 @@
  *
  * States start from parameters: at the end of initialization x[i] = p[model_state_start[i]]
  * (0.0 where the entry is -1); until then reading a state gives that value too.
+ *
+ * Latched relations (NM > 0, MODEL_KIND_ME only), Modelica's semantics for a discontinuous
+ * right-hand side. A relation is a 0.0/1.0 value (dp_y <= 0, |dp_x| < r, ...) that selects
+ * a branch of the model. The model reads its relations from m and reports in r the same
+ * relations evaluated on the current (p, t, x, u). The wrapper latches them: it holds m[NM]
+ * and feeds it to every evaluation, so dx, y and z always use the latched values, and it
+ * changes m only where the importer expects discontinuities:
+ *   - initialization: starting from m = 0 each time, evaluate and set m = r until m stops
+ *     changing (at most NM + 1 evaluations, enough for a relation that depends on the
+ *     latched value of another, NM deep; more is an error, "relations do not settle");
+ *   - fmi2NewDiscreteStates: evaluate and set m = r; if m changed, newDiscreteStatesNeeded,
+ *     so the importer calls again until m is stable (again at most NM + 1 calls in a row).
+ * In continuous-time mode m never changes: a relation that flips with solver noise on a
+ * switching surface cannot make the right-hand side chatter. The first NM event indicators
+ * are the relations' switching functions, z[i] for relation i (dp_y for dp_y <= 0), so that
+ * the importer stops at each real crossing and the relation is re-evaluated there. On the
+ * surface itself (z[i] == 0.0 exactly): at initialization the relation's own value decides
+ * (dp_y <= 0 holds at dp_y == 0); at an event the state is crossing from the side it was
+ * latched on, so the relation takes the other side's value (1 - m[i]), unless it was already
+ * on the surface when last latched. A z that leaves 0 without changing sign causes no event,
+ * so a state starting on a surface leaves it in the direction its initial relations decide.
+ * m is internal: it has no FMI variable.
  */
 #ifndef GPLC_MODEL_H
 #define GPLC_MODEL_H

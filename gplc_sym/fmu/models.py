@@ -2,7 +2,9 @@
 
 Three models come from one multi-agent control law:
 - closed loop (`cs`, `me`): states [q, qd, E], the control law inside, energy as in the
-  Python reference; event indicators at every switching surface of every candidate row;
+  Python reference; for `me` every relation of the law is latched between events and its
+  switching function is an event indicator (relations.py), so the importer's solver stops at
+  every activation boundary, branch switch and overlap edge;
 - `controller`: inputs q, qd; outputs the control forces, the active count and the multipliers;
 - `plant`: planar double integrators driven by force inputs, to co-simulate with `controller`.
 Every model takes mass, buffer, omega, zeta and the initial state as parameters, so a sweep
@@ -13,39 +15,8 @@ from __future__ import annotations
 
 import casadi as ca
 
-from ..constraint import Row
-from ..formulations import AgentController, build_controller
+from ..formulations import AgentController
 from .contract import MODEL_INPUTS, MODEL_OUTPUTS, ModelInfo, Variable
-
-COMPARISONS = (ca.OP_LT, ca.OP_LE, ca.OP_EQ, ca.OP_NE)
-
-
-def switching_functions(rows: list[Row]) -> list[ca.SX]:
-    """Every surface where a row switches on, off or to another branch, as f = 0.
-
-    Found by walking the symbolic activity and constraint expressions for comparisons
-    (a < b gives a - b), so a user's own `when` conditions and if_else branches are covered
-    without being declared twice.
-    """
-    found: dict[int, ca.SX] = {}
-    seen: set[int] = set()
-
-    def walk(e: ca.SX) -> None:
-        key = e.element_hash()
-        if key in seen or e.is_leaf():
-            return
-        seen.add(key)
-        if any(e.is_op(op) for op in COMPARISONS):
-            f = e.dep(0) - e.dep(1)
-            if not f.is_constant():
-                found.setdefault(ca.simplify(f).element_hash(), f)
-        for k in range(e.n_dep()):
-            walk(e.dep(k))
-
-    for row in rows:
-        walk(row.active)
-        walk(row.g)
-    return list(found.values())
 
 
 def _agent_variables(n_agents: int, fields: list[tuple[str, str, str | None]], start=None) -> list[Variable]:
@@ -106,11 +77,21 @@ def closed_loop(controller: AgentController, kind: str, identifier: str, generat
     p_law, p_init = ca.MX.sym("p_law", len(law)), ca.MX.sym("p_init", 4 * n)
     t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 4 * n + 1), ca.MX.sym("u", 0)
     q, qd = x[:2 * n], x[2 * n:4 * n]
-    qdd, lam, f_c, active, regularized, g = controller.step(q, qd, t, p_law)
+    inputs, extra_out, n_relations = [ca.vertcat(p_law, p_init), t, x, u], [], 0
+    if kind == "me":   # relations latched between events: the solver sees a smooth law
+        step, relations = controller.latched()
+        n_relations = step.sparsity_in("mode").numel()
+        m = ca.MX.sym("m", n_relations)
+        qdd, lam, f_c, active, regularized, g = step(q, qd, t, p_law, m)
+        z, r = relations(q, qd, t, p_law)
+        inputs.append(m)
+        extra_out = [r]
+    else:
+        qdd, lam, f_c, active, regularized, g = controller.step(q, qd, t, p_law)
+        z = ca.MX(0, 1)
     dx = ca.vertcat(qd, qdd, ca.dot(f_c, qd))
     y = ca.vertcat(f_c, ca.sum1(active), regularized, lam, g, active)
-    z = _event_indicators(controller, q, t, p_law) if kind == "me" else ca.MX(0, 1)
-    function = _model_function(identifier, [ca.vertcat(p_law, p_init), t, x, u], [dx, y, z])
+    function = _model_function(identifier, inputs, [dx, y, z, *extra_out])
     n_law = len(law)
     info = ModelInfo(
         identifier=identifier, kind=kind,
@@ -118,30 +99,15 @@ def closed_loop(controller: AgentController, kind: str, identifier: str, generat
         parameters=tuple(params), positive=tuple(range(n_law)),
         states=tuple(_state_variables(n)), state_start=tuple(range(n_law, n_law + 4 * n)) + (-1,),
         inputs=(), outputs=tuple(_agent_variables(n, FORCE) + _row_outputs(controller)),
-        n_event_indicators=int(z.numel()), generator=generator)
+        n_event_indicators=int(z.numel()), generator=generator, n_relations=n_relations)
     return info, function
 
 
-def _event_indicators(controller: AgentController, q: ca.SX, t: ca.SX, p: ca.SX) -> ca.SX:
-    """Switching functions of the rows, over the closed loop's (q, t, p).
-
-    Decentralized laws switch on the same surfaces as their centralized twin (same pair rows,
-    same branch decisions, same parameter layout), so the twin's rows supply them.
-    """
-    twin = controller if controller.system.constraints else build_controller(
-        controller.formulation.replace("decentralized", "centralized"), controller.system.n // 2,
-        controller.system.name + "_twin")
-    funcs = switching_functions(twin.rows)
-    if not funcs:
-        return ca.MX(0, 1)
-    s = twin.system
-    return ca.Function("switching", [s.q, s.t, s.p], [ca.vertcat(*funcs)])(q, t, p)
-
-
 def _model_function(identifier: str, inputs: list, outputs: list) -> ca.Function:
-    """The contract's Function: named `<id>_model`, (p, t, x, u) -> (dx, y, z), dense outputs."""
-    return ca.Function(f"{identifier}_model", inputs, [ca.densify(o) for o in outputs],
-                       list(MODEL_INPUTS), list(MODEL_OUTPUTS))
+    """The contract's Function: named `<id>_model`, (p, t, x, u[, m]) -> (dx, y, z[, r]), dense."""
+    names_in = [*MODEL_INPUTS, "m"][:len(inputs)]
+    names_out = [*MODEL_OUTPUTS, "r"][:len(outputs)]
+    return ca.Function(f"{identifier}_model", inputs, [ca.densify(o) for o in outputs], names_in, names_out)
 
 
 def controller_only(controller: AgentController, identifier: str, generator: str,

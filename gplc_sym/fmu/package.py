@@ -155,6 +155,7 @@ def _config_h(info: ModelInfo, guid: str, step: float) -> str:
         "MODEL_NU": str(len(info.inputs)),
         "MODEL_NY": str(len(info.outputs)),
         "MODEL_NZ": str(info.n_event_indicators),
+        "MODEL_NM": str(info.n_relations),
         "MODEL_NPOSITIVE": str(len(info.positive)),
         **({"MODEL_STEP_DEFAULT": repr(float(step))} if info.kind == "cs" else {}),
         "MODEL_EVAL": model,
