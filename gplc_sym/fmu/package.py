@@ -77,22 +77,28 @@ def build_fmu(info: ModelInfo, functions: Sequence[ca.Function], out: Path, *, c
     (contract.py), its outputs densified here. step: default RK4 substep of a "cs" model
     (the `step` parameter; SPEC section 3's 0.005 s unless given).
     """
+    files = fmu_files(info, functions, step=step)
+    out = Path(out)
+    with tempfile.TemporaryDirectory(prefix="gplc-fmu-") as scratch:
+        root = Path(scratch) / "fmu"
+        (root / "sources").mkdir(parents=True)
+        for name, text in files.items():
+            (root / name).write_text(text, encoding="utf-8")
+        library = _compile(root, info.identifier, cc)
+        _check_exports(library)
+        _write_zip(root, out)
+    return out
+
+
+def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005) -> dict[str, str]:
+    """Every text file of the FMU by its path in the archive: modelDescription.xml, sources/*."""
     check_info(info, step)
     functions = _model_functions(info, functions)
     sources = _sources(info, functions)
     guid = _guid(info, step, sources)
     sources["config.h"] = _config_h(info, guid, step)
-    out = Path(out)
-    with tempfile.TemporaryDirectory(prefix="gplc-fmu-") as scratch:
-        root = Path(scratch) / "fmu"
-        (root / "sources").mkdir(parents=True)
-        (root / "modelDescription.xml").write_text(model_description(info, guid, step=step), encoding="utf-8")
-        for name, text in sources.items():
-            (root / "sources" / name).write_text(text, encoding="utf-8")
-        library = _compile(root, info.identifier, cc)
-        _check_exports(library)
-        _write_zip(root, out)
-    return out
+    return {"modelDescription.xml": model_description(info, guid, step=step),
+            **{f"sources/{name}": text for name, text in sources.items()}}
 
 
 def _model_functions(info: ModelInfo, functions: Sequence[ca.Function]) -> list[ca.Function]:

@@ -22,7 +22,9 @@ from ..run import initial_state, scenario_parameters
 from ..scenario import Scenario
 from . import models
 from .contract import ModelInfo
-from .package import build_fmu
+from ..codegen import generate_bundle
+from ..scenario import FORMULATIONS
+from .package import FMI_HEADERS, build_fmu, fmu_files
 
 KINDS = ("cs", "me", "controller", "plant")
 GENERATOR = f"gplc-sym {__version__} / CasADi {ca.__version__}"
@@ -92,3 +94,49 @@ def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path, force: bool
         raise FMUExistsError(f"{out}: exists; pass --force to overwrite it")
     out.parent.mkdir(parents=True, exist_ok=True)
     return build_fmu(info, functions, out, step=scenario.step)
+
+
+GENERATED = Path(__file__).resolve().parents[2] / "generated"
+"""The repository's folder of emitted code (a checkout's, not an installed package's)."""
+HAND_WRITTEN = frozenset({"fmi2.c", "model.h", "build.sh", *FMI_HEADERS})
+"""FMU sources that are not emitted per system: they live in gplc_sym/fmu/ or come from fmpy."""
+
+
+def generated_files(formulation: str, n_agents: int) -> dict[str, str]:
+    """What the toolchain emits for one multi-agent system, by path under generated/<system>/:
+    the KKT step as C, and the generated files of its closed-loop co-simulation FMU."""
+    name = system_name(formulation, n_agents)
+    controller = build_controller(formulation, n_agents, name)
+    digest = hashlib.sha256(controller.step.serialize().encode()).hexdigest()
+    banner = (f"{name}_kkt_step: the GPLC KKT step of {n_agents} agents, {formulation}\n"
+              f"{GENERATOR}; system sha256 {digest}\n"
+              f"(q, qd, t, p) -> (qdd, lam, f_c, active, regularized, g)")
+    files = generate_bundle([controller.step], f"{name}_kkt_step", banner)
+    info, functions = model_for(formulation, n_agents, "cs")
+    for path, text in fmu_files(info, functions).items():
+        base = path.rsplit("/", 1)[-1]
+        if base not in HAND_WRITTEN:
+            files[f"fmu_cs/{base}"] = text
+    return {f"{name}/{path}": text for path, text in files.items()}
+
+
+def paper_generated_files() -> dict[str, str]:
+    """generated/'s committed content: the paper's two-robot systems in every formulation."""
+    return {path: text for f in FORMULATIONS for path, text in generated_files(f, 2).items()}
+
+
+def write_generated(root: Path = GENERATED) -> list[Path]:
+    """Regenerate generated/ (`python -m gplc_sym.fmu.products`); unchanged files keep their mtime."""
+    written = []
+    for rel, text in paper_generated_files().items():
+        path = Path(root) / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        if not path.is_file() or path.read_text(encoding="utf-8") != text:
+            path.write_text(text, encoding="utf-8")
+        written.append(path)
+    return written
+
+
+if __name__ == "__main__":
+    for path in write_generated():
+        print(path)
