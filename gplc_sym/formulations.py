@@ -97,17 +97,14 @@ class DecentralizedController:
     """Every agent runs `kernel` on its N - 1 neighbours; one Function with the centralized signature."""
 
     def __init__(self, pair: PairConstraint, name: str, n_agents: int) -> None:
-        self.system = s = agent_system(name, n_agents)
+        self.system = agent_system(name, n_agents)
         self.pair = pair
         slots = max(n_agents - 1, 1)
         self.kernel = agent_kernel(pair, name, slots)
         axes = [row.axis for row in pair(ca.SX.sym("dp", 2), ca.SX.sym("r", 2), ca.SX.sym("r", 2))]
-        self.names = []
-        for a in range(n_agents):
-            for b in _neighbours(a, n_agents):
-                i, j = min(a, b), max(a, b)
-                self.names += [f"{axis}[{i},{j}]@{a}" for axis in axes]
-        self.names += [f"{axis}[-]@{a}" for a in range(n_agents) for axis in axes] if n_agents == 1 else []
+        # Row k of agent a's slot for neighbour b; a lone agent keeps one empty slot ("-").
+        self.names = [f"{axis}[{min(a, b)},{max(a, b)}]@{a}" if b is not None else f"{axis}[-]@{a}"
+                      for a in range(n_agents) for b in (_neighbours(a, n_agents) or [None]) for axis in axes]
         self.step = self._step_function(n_agents, slots)
 
     @property

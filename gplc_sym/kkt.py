@@ -152,12 +152,18 @@ def _proximal_kkt(M: ca.MX, f: ca.MX, A: ca.MX, b: ca.MX, active: ca.MX):
     eps = REL_EPS * (scale + SCALE_FLOOR)
     E = ca.if_else(active > 0.5, eps, 1)
     K = ca.vertcat(ca.horzcat(M, A.T), ca.horzcat(A, -ca.diag(E)))
-    rhs_x, increments = f, []
-    for _ in range(ITERATIONS):
-        sol = ca.solve(K, ca.vertcat(rhs_x, b), LINEAR_SOLVER, SOLVER_OPTIONS)
+    # One factorization serves every iteration: with Y = K^-1 [M; 0] and w = K^-1 [0; b_hat],
+    # the step from x_k is [x_k+1; lam_k] = Y x_k + w, and the first one K^-1 [f; b_hat].
+    zeros_x, zeros_lam = ca.MX.zeros(n, 1), ca.MX.zeros(m, n)
+    columns = ca.solve(K, ca.vertcat(ca.horzcat(f, zeros_x, M), ca.horzcat(ca.MX.zeros(m, 1), b, zeros_lam)),
+                       LINEAR_SOLVER, SOLVER_OPTIONS)
+    free, w, Y = columns[:, 0], columns[:, 1], columns[:, 2:]
+    sol, increments = free + w, []
+    for k in range(ITERATIONS):
+        if k:
+            sol = ca.mtimes(Y, x) + w
         x, lam_k = sol[:n], sol[n:]
         increments.append(lam_k)
-        rhs_x = ca.mtimes(M, x)
     last = increments[-1]
     lam = sum(increments[1:], increments[0]) - ITERATIONS * last
     size = ca.norm_2(increments[0])

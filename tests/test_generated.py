@@ -2,7 +2,6 @@
 the CasADi Function computes."""
 
 import subprocess
-from pathlib import Path
 
 import casadi as ca
 import numpy as np

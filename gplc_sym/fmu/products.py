@@ -9,6 +9,7 @@ scenario's values as the FMU's defaults.
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 from functools import lru_cache
@@ -24,7 +25,7 @@ from . import models
 from .contract import ModelInfo
 from ..codegen import generate_bundle
 from ..scenario import FORMULATIONS
-from .package import FMI_HEADERS, build_fmu, fmu_files
+from .package import FMI_HEADERS, build_fmu, compile_flags, fmu_files
 
 KINDS = ("cs", "me", "controller", "plant")
 GENERATOR = f"gplc-sym {__version__} / CasADi {ca.__version__}"
@@ -43,43 +44,54 @@ def system_name(formulation: str, n_agents: int) -> str:
 
 def model_for(formulation: str, n_agents: int, kind: str, scenario: Scenario | None = None
               ) -> tuple[ModelInfo, list[ca.Function]]:
-    """The model of `kind`, with the scenario's values as defaults when one is given."""
+    """The model of `kind`, with the scenario's values as defaults when one is given.
+
+    A plant is the same double integrators under every formulation, so it ignores `formulation`.
+    """
     if kind not in KINDS:
         raise ValueError(f"unknown FMU kind {kind!r}; expected one of {KINDS}")
-    name = system_name(formulation, n_agents)
-    identifier = f"gplc_{name}_{kind}"
-    controller = build_controller(formulation, n_agents, name)
-    p = q0 = qd0 = masses = None
-    if scenario is not None:
-        q0, qd0 = initial_state(scenario)
-        masses = [a.mass for a in scenario.agents]
-        p = scenario_parameters(controller, scenario)
+    q0, qd0 = initial_state(scenario) if scenario is not None else (None, None)
     if kind == "plant":
-        info, fn = models.plant(n_agents, identifier, GENERATOR, masses, q0, qd0)
-    elif kind == "controller":
-        info, fn = models.controller_only(controller, identifier, GENERATOR, p)
+        masses = [a.mass for a in scenario.agents] if scenario is not None else None
+        info, fn = models.plant(n_agents, f"gplc_plant_n{n_agents}", GENERATOR, masses, q0, qd0)
     else:
-        info, fn = models.closed_loop(controller, kind, identifier, GENERATOR, p, q0, qd0)
-    return info, [fn]
+        name = system_name(formulation, n_agents)
+        identifier = f"gplc_{name}_{kind}"
+        controller = build_controller(formulation, n_agents, name)
+        p = scenario_parameters(controller, scenario) if scenario is not None else None
+        if kind == "controller":
+            info, fn = models.controller_only(controller, identifier, GENERATOR, p)
+        else:
+            info, fn = models.closed_loop(controller, kind, identifier, GENERATOR, p, q0, qd0)
+    # the banner of the generated C names the exact model it came from
+    digest = hashlib.sha256(fn.serialize().encode()).hexdigest()
+    return dataclasses.replace(info, generator=f"{GENERATOR}; model sha256 {digest}"), [fn]
 
 
-def model_key(info: ModelInfo, functions: list[ca.Function], step: float) -> str:
-    """A hash of everything the FMU is built from: equal keys, equal FMUs."""
-    h = hashlib.sha256(repr((info, step, GENERATOR)).encode())
-    for fn in functions:
-        h.update(fn.serialize().encode())
-    return h.hexdigest()[:16]
+def cached_build(info: ModelInfo, functions: list[ca.Function], step: float = 0.005) -> Path:
+    """The FMU of (info, functions), from the cache when it holds one built from the same files.
 
-
-@lru_cache(maxsize=None)
-def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) -> Path:
-    """The FMU for simulation, built on first use and reused after."""
-    info, functions = model_for(formulation, n_agents, kind)
-    path = cache_dir() / f"{info.identifier}-{model_key(info, functions, step)}.fmu"
+    The key hashes every file the FMU is made of (the generated C, config.h, the wrapper,
+    modelDescription.xml) and the compiler flags, so a changed wrapper never serves an old binary.
+    """
+    digest = hashlib.sha256(repr(compile_flags(bundle=True)).encode())
+    for name, text in sorted(fmu_files(info, functions, step=step).items()):
+        digest.update(f"\0{name}\0{text}".encode())
+    path = cache_dir() / f"{info.identifier}-{digest.hexdigest()[:16]}.fmu"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         build_fmu(info, functions, path, step=step)
     return path
+
+
+def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) -> Path:
+    """The FMU for simulation, built on first use and reused after (a plant ignores `formulation`)."""
+    return _cached_fmu(formulation, n_agents, kind, step, str(cache_dir()))
+
+
+@lru_cache(maxsize=None)
+def _cached_fmu(formulation: str, n_agents: int, kind: str, step: float, directory: str) -> Path:
+    return cached_build(*model_for(formulation, n_agents, kind), step=step)
 
 
 class FMUExistsError(FileExistsError):
