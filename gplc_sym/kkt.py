@@ -14,7 +14,8 @@ shrinks the regularization bias by eps / sigma. The multiplier increments of an 
 system do not vanish: every increment carries the same part r0 / eps in the null space of A^T,
 while the useful part decays. Subtracting K times the last increment from the sum removes that
 part and leaves the minimum-norm multiplier; the size of the last increment also says whether
-the result depended on the regularization (the `regularized` output).
+the result depended on the regularization (the `regularized` output). The matrix is the same
+in every repetition, so it is factorized once (one sparse QR per step, also in generated C).
 """
 
 from __future__ import annotations
@@ -159,11 +160,10 @@ def _proximal_kkt(M: ca.MX, f: ca.MX, A: ca.MX, b: ca.MX, active: ca.MX):
                        LINEAR_SOLVER, SOLVER_OPTIONS)
     free, w, Y = columns[:, 0], columns[:, 1], columns[:, 2:]
     sol, increments = free + w, []
-    for k in range(ITERATIONS):
-        if k:
-            sol = ca.mtimes(Y, x) + w
+    for _ in range(ITERATIONS):
         x, lam_k = sol[:n], sol[n:]
         increments.append(lam_k)
+        sol = ca.mtimes(Y, x) + w  # the last one is unused, and pruned from the Function
     last = increments[-1]
     lam = sum(increments[1:], increments[0]) - ITERATIONS * last
     size = ca.norm_2(increments[0])

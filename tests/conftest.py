@@ -12,6 +12,15 @@ PAPER = ROOT / "experiments" / "paper" / "headon.toml"
 FORMULATIONS = ["norm-centralized", "component-centralized", "component-decentralized", "norm-decentralized"]
 
 
+@pytest.fixture(scope="session", autouse=True)
+def fmu_cache(tmp_path_factory):
+    """Every FMU the tests build goes to a fresh cache: no result depends on (or lands in) the
+    user's ~/.cache, in particular not on an FMU built from an older wrapper."""
+    with pytest.MonkeyPatch.context() as patch:
+        patch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("xdg-cache")))
+        yield
+
+
 @pytest.fixture
 def simulate(tmp_path):
     """Run `gplc simulate` in-process and return the result file, read back."""

@@ -2,7 +2,7 @@
 minimum distance, controller + plant co-simulation, validation, a Python-free run, bad input
 at the FMU boundary and the reuse of one extracted FMU across runs.
 
-Every FMU is built into a fresh cache for this module (XDG_CACHE_HOME), so no result depends
+Every FMU is built into the session's fresh cache (conftest.py, XDG_CACHE_HOME), so no result depends
 on what a user's ~/.cache happens to hold, in particular not on an FMU built from older
 sources. Runs are memoized per module: several tests read the same run.
 """
@@ -73,19 +73,6 @@ buffer = {buffers[2]}
 """
 CIRCLES = ("2.5", "3.0", "2.0")
 RECTANGLES = ("[2.5, 1.5]", "[2.0, 3.0]", "[1.8, 2.2]")
-
-
-def _forget_builds() -> None:
-    """Drop the in-process memo of FMU paths, which points into whichever cache was active."""
-
-
-@pytest.fixture(scope="module", autouse=True)
-def fmu_cache(tmp_path_factory):
-    with pytest.MonkeyPatch.context() as patch:
-        patch.setenv("XDG_CACHE_HOME", str(tmp_path_factory.mktemp("xdg-cache")))
-        _forget_builds()
-        yield products.cache_dir()
-    _forget_builds()
 
 
 @pytest.fixture(scope="module")
