@@ -52,7 +52,7 @@ def cmd_simulate(args) -> int:
     if out.exists() and not args.force:
         raise BadInput(f"{out}: exists; pass --force to overwrite it")
     start = time.perf_counter()
-    run_scenario(scenario, out, args.backend, force=args.force)
+    run_scenario(scenario, out, args.backend, force=args.force, progress=sys.stderr.isatty())
     print(f"{out}: {scenario.name}, {scenario.formulation}, {scenario.n_agents} agents, "
           f"{scenario.n_steps} steps, backend {args.backend}, {time.perf_counter() - start:.2f} s")
     return 0
@@ -86,10 +86,10 @@ def cmd_analyze(args) -> int:
 
 
 def cmd_paper(args) -> int:
-    from .paper import DEFAULT_BACKEND, OutputExistsError, reproduce
+    from .paper import DEFAULT_BACKEND, reproduce
     try:
         reproduce(Path(args.out), quick=args.quick, backend=args.backend or DEFAULT_BACKEND, force=args.force)
-    except OutputExistsError as exc:
+    except FileNotFoundError as exc:
         raise BadInput(str(exc)) from None
     return 0
 

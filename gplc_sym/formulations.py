@@ -170,13 +170,20 @@ def _neighbours(a: int, n_agents: int) -> list[int]:
     return [b for b in range(n_agents) if b != a]
 
 
-def build_controller(formulation: str, n_agents: int, name: str = "agents") -> AgentController:
+def system_name(formulation: str, n_agents: int) -> str:
+    """The C-safe name of a multi-agent system, e.g. component_centralized_n2: it prefixes every
+    generated symbol, and depends only on what the generated code depends on."""
+    return f"{formulation.replace('-', '_')}_n{n_agents}"
+
+
+def build_controller(formulation: str, n_agents: int, name: str | None = None) -> AgentController:
     """The control law of `formulation` (a canonical name) for `n_agents` agents."""
     if formulation not in FORMULATIONS:
         raise ValueError(f"unknown formulation {formulation!r}; expected one of {list(FORMULATIONS)}")
     if n_agents < 1:
         raise ValueError(f"need at least one agent, got {n_agents}")
     pair, decentral = FORMULATIONS[formulation]
+    name = name or system_name(formulation, n_agents)
     controller = DecentralizedController(pair, name, n_agents) if decentral else centralized(pair, name, n_agents)
     controller.formulation = formulation
     return controller

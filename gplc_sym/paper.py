@@ -28,7 +28,7 @@ from .sweep import (AGREEMENT_BOUND, EDGE_MARGIN, FULL_GRID, QUICK_GRID, SweepRe
                     run_sweep)
 
 DEFAULT_BACKEND = "fmu-cs"
-"""The backend of `gplc paper` when none is given; "fmu-cs" once the FMU backend is in place."""
+"""The backend of `gplc paper` when none is given: the product's path, generated C in FMUs."""
 BACKENDS = ("python", "fmu-cs")
 SCENARIO = Path(__file__).resolve().parents[1] / "experiments" / "paper" / "headon.toml"
 PAPER_FORMULATIONS = FORMULATIONS[:3]
@@ -266,6 +266,9 @@ def reproduce(out: Path, quick: bool = False, backend: str = DEFAULT_BACKEND, fo
     """Run, plot, animate, sweep and report Section 4 into `out`; return the report's path."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+    if not Path(scenario_path).is_file():
+        raise FileNotFoundError(f"{scenario_path}: the paper's scenario is missing; `gplc paper` runs from a "
+                                f"checkout of the repository installed with `pip install -e .`")
     layout = Layout(Path(out), tuple(paper_cases(scenario_path)))
     refuse_overwrite(layout, force)
     workers = available_workers() if workers is None else workers

@@ -2,10 +2,12 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 from typing import Iterator
 
 import numpy as np
+from tqdm import tqdm
 
 from . import __version__
 from .formulations import AgentController, agent_parameters, build_controller
@@ -17,15 +19,7 @@ BACKENDS = ("python", "fmu-cs", "fmu-me")
 
 
 def controller_for(scenario: Scenario) -> AgentController:
-    return build_controller(scenario.formulation, scenario.n_agents, name=system_name(scenario))
-
-
-def system_name(scenario: Scenario) -> str:
-    """A C-safe name for the scenario's system: it prefixes every generated symbol."""
-    stem = "".join(ch if ch.isalnum() else "_" for ch in scenario.name) or "scenario"
-    if stem[0].isdigit():
-        stem = "s_" + stem
-    return f"{stem}_{scenario.formulation.replace('-', '_')}_n{scenario.n_agents}"
+    return build_controller(scenario.formulation, scenario.n_agents)
 
 
 def initial_state(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
@@ -56,13 +50,23 @@ def samples_for(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[S
     raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
 
 
-def run_scenario(scenario: Scenario, out: Path, backend: str = "python", force: bool = False) -> Path:
-    """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5)."""
+def run_scenario(scenario: Scenario, out: Path, backend: str = "python", force: bool = False,
+                 progress: bool = False) -> Path:
+    """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5).
+
+    `progress` shows a bar of simulated time on stderr (the command line turns it on).
+    """
     names, blocks = samples_for(scenario, backend)
-    with RunWriter(out, formulation=scenario.formulation, backend=backend, scenario=scenario.source,
-                   parameters=parameters_of(scenario), n_agents=scenario.n_agents,
-                   constraint_names=names, force=force, version=__version__) as writer:
+    bar = tqdm(total=round(scenario.duration, 9), unit="s", desc=f"{scenario.name} ({backend})",
+               disable=not progress, file=sys.stderr, leave=False, bar_format=BAR)
+    with bar, RunWriter(out, formulation=scenario.formulation, backend=backend, scenario=scenario.source,
+                        parameters=parameters_of(scenario), n_agents=scenario.n_agents,
+                        constraint_names=names, force=force, version=__version__) as writer:
         for b in blocks:
             writer.append(b.time, b.position, b.velocity, b.control_force, b.energy, b.active_count,
                           value=b.value, multiplier=b.multiplier, active=b.active)
+            bar.update(float(b.time[-1]) - bar.n)
     return Path(out)
+
+
+BAR = "{desc}: {percentage:3.0f}%|{bar}| t = {n:.3g} of {total:.3g} s [{elapsed}<{remaining}]"

@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 
 from gplc_sym.fmu.package import compile_flags
-from gplc_sym.fmu.products import GENERATED, paper_generated_files, system_name
-from gplc_sym.formulations import build_controller
+from gplc_sym.fmu.products import GENERATED, paper_generated_files
+from gplc_sym.formulations import build_controller, system_name
 
 from conftest import FORMULATIONS
 

@@ -18,7 +18,7 @@ from pathlib import Path
 import casadi as ca
 
 from .. import __version__
-from ..formulations import build_controller
+from ..formulations import build_controller, system_name
 from ..run import initial_state, scenario_parameters
 from ..scenario import Scenario
 from . import models
@@ -35,11 +35,6 @@ def cache_dir() -> Path:
     """Per-user cache of built FMUs (XDG_CACHE_HOME respected, as every Linux tool does)."""
     base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
     return Path(base) / "gplc-sym" / "fmus"
-
-
-def system_name(formulation: str, n_agents: int) -> str:
-    """The C-safe name of a multi-agent system: it prefixes every generated symbol."""
-    return f"{formulation.replace('-', '_')}_n{n_agents}"
 
 
 def model_for(formulation: str, n_agents: int, kind: str, scenario: Scenario | None = None

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import atexit
 import shutil
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from functools import lru_cache
 from pathlib import Path
 from typing import Iterator
@@ -21,7 +21,7 @@ from ..formulations import build_controller
 from ..scenario import Scenario
 from ..simulate import Samples, SimulationError
 from .contract import STEP_NAME
-from .products import cached_fmu, system_name
+from .products import cached_fmu
 
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
@@ -38,7 +38,6 @@ class LoadedFMU:
     instance: object
     kind: str
     used: bool = False
-    names: list[str] = field(default_factory=list)
 
     def fresh(self):
         """The instance, reset if a previous run used it."""
@@ -60,8 +59,7 @@ def load(path: Path, kind: str) -> LoadedFMU:
         md = fmpy.read_model_description(unzipdir)
         fmi_type = "ModelExchange" if kind == "me" else "CoSimulation"
         instance = fmpy.instantiate_fmu(unzipdir, md, fmi_type=fmi_type)
-        _LOADED[path] = LoadedFMU(path, unzipdir, md, instance, kind,
-                                  names=[v.name for v in md.modelVariables])
+        _LOADED[path] = LoadedFMU(path, unzipdir, md, instance, kind)
     return _LOADED[path]
 
 
@@ -122,7 +120,7 @@ def fmu_samples(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[S
 
 @lru_cache(maxsize=None)
 def row_names(formulation: str, n_agents: int) -> list[str]:
-    return build_controller(formulation, n_agents, system_name(formulation, n_agents)).names
+    return build_controller(formulation, n_agents).names
 
 
 def _check_finite(result: np.ndarray, loaded: LoadedFMU) -> None:
