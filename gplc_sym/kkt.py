@@ -69,8 +69,9 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
                  M: ca.SX, f: ca.SX, rows: Sequence[Row]) -> ca.Function:
     """The KKT step over fixed candidate rows as one Function of `inputs` (-> STEP_OUTPUTS).
 
-    Rows are derived in SX (cheap, fully unrolled); the solve is an MX linear-solver node, whose
-    sparse QR stays small in generated C whatever the number of rows.
+    Everything but the linear solve is SX, straight-line code in C: the rows and the KKT matrix
+    before it, the proximal iterations after it. The solve is one MX linear-solver node, whose
+    sparse QR stays small whatever the number of rows.
     """
     n, m = M.shape[0], len(rows)
     A, b, g, _, active = stack_rows(rows, n)
@@ -78,15 +79,15 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     A = ca.if_else(ca.repmat(on, 1, n), A, 0) if m else A
     b = ca.if_else(on, b, 0) if m else b
     active = ca.if_else(on, 1, 0) if m else active
-    pieces = ca.Function(f"{name}_pieces", list(inputs), [M, f, A, b, g, active])
+    K, rhs = _kkt_system(M, f, A, b, active)
+    before = ca.Function(f"{name}_system", list(inputs), [K, rhs, A, active, g])
+    columns, A_in = ca.SX.sym("columns", K.shape[0], rhs.shape[1]), ca.SX.sym("A", A.sparsity())
+    qdd, lam, regularized = _proximal_iterations(columns, n)
+    after = ca.Function(f"{name}_iterations", [columns, A_in], [qdd, lam, -ca.mtimes(A_in.T, lam), regularized])
     mx = [ca.MX.sym(nm, *x.shape) for nm, x in zip(input_names, inputs)]
-    M, f, A, b, g, active = pieces(*mx)
-    if m == 0:
-        qdd = ca.solve(M, f, LINEAR_SOLVER, SOLVER_OPTIONS)
-        outs = [qdd, ca.MX(0, 1), ca.MX.zeros(n), ca.MX(0, 1), ca.MX(0), ca.MX(0, 1)]
-    else:
-        qdd, lam, regularized = _proximal_kkt(M, f, A, b, active)
-        outs = [qdd, lam, -ca.mtimes(A.T, lam), active, regularized, g]
+    K, rhs, A, active, g = before(*mx)
+    qdd, lam, f_c, regularized = after(ca.solve(K, rhs, LINEAR_SOLVER, SOLVER_OPTIONS), A)
+    outs = [qdd, lam, f_c, active, regularized, g]
     return ca.Function(name, mx, [ca.densify(o) for o in outs], list(input_names), STEP_OUTPUTS)
 
 
@@ -143,31 +144,37 @@ class Controller:
         return evaluate_step(self.step, q, qd, t, self.system.parameter_vector() if p is None else p)
 
 
-def _proximal_kkt(M: ca.MX, f: ca.MX, A: ca.MX, b: ca.MX, active: ca.MX):
-    """ITERATIONS proximal KKT solves from the free motion; see the module docstring."""
+def _kkt_system(M: ca.SX, f: ca.SX, A: ca.SX, b: ca.SX, active: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """The regularized KKT matrix and the right-hand sides of every proximal iteration.
+
+    One factorization serves every iteration: the columns K^-1 [f; 0], K^-1 [0; b_hat] and
+    Y = K^-1 [M; 0] give the first step K^-1 [f; b_hat] and each later one [x_k+1; lam_k] =
+    Y x_k + K^-1 [0; b_hat]. With no candidate row K is M and the one column is f.
+    """
     n, m = A.shape[1], A.shape[0]
-    mass_scale = ca.trace(M) / n
-    row_norms = ca.sum2(A * A) / mass_scale
-    n_active = ca.sum1(active)
-    scale = ca.sum1(row_norms) / ca.fmax(n_active, 1)
-    eps = REL_EPS * (scale + SCALE_FLOOR)
-    E = ca.if_else(active > 0.5, eps, 1)
+    if m == 0:
+        return M, f
+    row_norms = ca.sum2(A * A) / (ca.trace(M) / n)
+    scale = ca.sum1(row_norms) / ca.fmax(ca.sum1(active), 1)
+    E = ca.if_else(active > 0.5, REL_EPS * (scale + SCALE_FLOOR), 1)
     K = ca.vertcat(ca.horzcat(M, A.T), ca.horzcat(A, -ca.diag(E)))
-    # One factorization serves every iteration: with Y = K^-1 [M; 0] and w = K^-1 [0; b_hat],
-    # the step from x_k is [x_k+1; lam_k] = Y x_k + w, and the first one K^-1 [f; b_hat].
-    zeros_x, zeros_lam = ca.MX.zeros(n, 1), ca.MX.zeros(m, n)
-    columns = ca.solve(K, ca.vertcat(ca.horzcat(f, zeros_x, M), ca.horzcat(ca.MX.zeros(m, 1), b, zeros_lam)),
-                       LINEAR_SOLVER, SOLVER_OPTIONS)
+    rhs = ca.vertcat(ca.horzcat(f, ca.SX.zeros(n, 1), M), ca.horzcat(ca.SX.zeros(m, 1), b, ca.SX.zeros(m, n)))
+    return K, rhs
+
+
+def _proximal_iterations(columns: ca.SX, n: int) -> tuple[ca.SX, ca.SX, ca.SX]:
+    """ITERATIONS proximal steps from the solved columns; see the module docstring."""
+    if columns.shape[0] == n:  # no candidate row: free motion
+        return columns[:, 0], ca.SX(0, 1), ca.SX(0)
     free, w, Y = columns[:, 0], columns[:, 1], columns[:, 2:]
     sol, increments = free + w, []
     for _ in range(ITERATIONS):
         x, lam_k = sol[:n], sol[n:]
         increments.append(lam_k)
-        sol = ca.mtimes(Y, x) + w  # the last one is unused, and pruned from the Function
+        sol = ca.mtimes(Y, x) + w  # the last one is unused
     last = increments[-1]
     lam = sum(increments[1:], increments[0]) - ITERATIONS * last
-    size = ca.norm_2(increments[0])
-    regularized = ca.if_else(ca.norm_2(last) > REGULARIZED_TOL * size, 1, 0)
+    regularized = ca.if_else(ca.norm_2(last) > REGULARIZED_TOL * ca.norm_2(increments[0]), 1, 0)
     return x, lam, regularized
 
 

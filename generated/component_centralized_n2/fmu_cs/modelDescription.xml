@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{fcd6f88a-ee41-5a70-a97f-c2c0697b7d53}" description="2 agents under GPLC control (component-centralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 c4b1b68b89e4a123820f3a71dc11f418bff3d2042511d7162dc83f09cb929aa2" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{b24d4a97-1375-5423-bfdb-47b5496f617d}" description="2 agents under GPLC control (component-centralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 6a6a6253ba5440f52ed686e5a802ea27b45347aadc88c1298f8f946dd4e1b5cb" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="fmi2.c" />

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{bea67760-273e-5b92-a3d1-08147cfcb29a}" description="2 agents under GPLC control (component-decentralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 5965eb2cc26e1ebf9bf4e3cbc4ccd8ce13ff636ad26ab51f04665d80dde36b5e" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{77a10e45-dc16-5a56-a29b-7761580128cc}" description="2 agents under GPLC control (component-decentralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 84034c5256bc56f27962c04ddbb73d5831238d9a6bc73be0a8c15e3c6f4af8b6" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="fmi2.c" />

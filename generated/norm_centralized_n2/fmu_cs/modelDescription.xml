@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{7e953915-bd76-5098-acd3-ef5ec5dc58e9}" description="2 agents under GPLC control (norm-centralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 31e9fcbf886a66ef108f9b72a1ba130f476b8c44c91cfe7dc8e6762740c58c4d" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{04b4bd84-b327-5580-837e-e256dbd11c52}" description="2 agents under GPLC control (norm-centralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 989503fae8f0e70ad0e078199f071d9019e1b4670c4b9ef187ee5ff529d9a0d5" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="fmi2.c" />

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{d0b476bd-cbe2-502a-a253-7634e9519e68}" description="2 agents under GPLC control (norm-decentralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 571cd2e7770d71b6af520a62a5df8dafeeb7f3391e868cabc4d5686855ee5c9b" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{ce9eec4f-69e6-5e79-97df-264c717b0935}" description="2 agents under GPLC control (norm-decentralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 57b0576ebec3e575f4cd3b90beb9dc375712aab98e812030f339af19b7717499" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="fmi2.c" />
