@@ -28,6 +28,8 @@ from __future__ import annotations
 import argparse
 import json
 import os
+import re
+import shutil
 import subprocess
 import tempfile
 import time
@@ -99,7 +101,23 @@ def c_step(controller: AgentController, p: np.ndarray, states: np.ndarray, expec
     checksum = float(fields["checksum"])
     if not np.isclose(checksum, expected_checksum, rtol=1e-9, atol=0):
         raise RuntimeError(f"{step}: C checksum {checksum!r} != CasADi {expected_checksum!r}")
-    return {"ns": float(fields["ns_per_call_min"]), "ns_median": float(fields["ns_per_call_median"])}
+    return {"ns": float(fields["ns_per_call_min"]), "ns_median": float(fields["ns_per_call_median"]),
+            "instructions": instructions_per_call(exe, data)}
+
+
+def instructions_per_call(exe: Path, data: Path) -> float:
+    """Instructions per step call counted by callgrind: unlike seconds, the same on a busy machine.
+
+    Two runs with different call counts; their difference removes the loop's setup.
+    """
+    if shutil.which("valgrind") is None:
+        return float("nan")
+    counts = []
+    for calls in (2000, 4000):
+        out = subprocess.run(["valgrind", "--tool=callgrind", "--callgrind-out-file=/dev/null", str(exe), str(data),
+                              str(calls), "1"], capture_output=True, text=True, check=True).stderr
+        counts.append(int(re.search(r"Collected : (\d+)", out).group(1)))
+    return (counts[1] - counts[0]) / 2000
 
 
 def casadi_call_us(controller: AgentController, p: np.ndarray, states: np.ndarray, repeats: int) -> float:
@@ -190,6 +208,7 @@ def measure(formulation: str, calls: int, repeats: int, workdir: Path) -> dict:
 
 def print_table(table: dict[str, dict]) -> None:
     columns = [("active", "active_fraction", "{:.0%}"), ("C step [ns]", "c_step_ns", "{:.0f}"), ("C median", "c_step_ns_median", "{:.0f}"),
+               ("C [instr]", "c_step_instructions", "{:.0f}"),
                ("CasADi [us]", "casadi_call_us", "{:.1f}"), ("numpy [us]", "numpy_twin_us", "{:.1f}"),
                ("C/CasADi", "c_vs_casadi", "{:.0f}x"), ("C/numpy", "c_vs_numpy", "{:.0f}x"),
                ("fmu-cs [s]", "fmu_cs_s", "{:.4f}"), ("python [s]", "python_s", "{:.3f}"),
