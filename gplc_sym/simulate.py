@@ -49,8 +49,9 @@ def _control(controller: AgentController, p: np.ndarray, t: float, x: np.ndarray
 
 
 def rk4(controller: AgentController, p: np.ndarray, q0, qd0, n_steps: int, h: float,
-        every: int = 1) -> Iterator[Samples]:
-    """Integrate n_steps of RK4 with step h, yielding a sample every `every` steps (t = 0 included)."""
+        every: int = 1, t0: float = 0.0, block: int = BLOCK) -> Iterator[Samples]:
+    """Integrate n_steps of RK4 with step h from time t0, yielding a sample every `every` steps
+    (the start included) in blocks of `block` samples: computed only as far as the consumer reads."""
     n = controller.system.n
     x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float), [0.0]])
 
@@ -60,12 +61,12 @@ def rk4(controller: AgentController, p: np.ndarray, q0, qd0, n_steps: int, h: fl
 
     rows: list[tuple] = []
     for k in range(n_steps + 1):
-        t = k * h
+        t = t0 + k * h
         if k % every == 0 or k == n_steps:
             r = _control(controller, p, t, x, n)
             rows.append((t, x[:n].copy(), x[n:2 * n].copy(), r.f_c, x[2 * n], int(r.active.sum()),
                          r.g, r.lam, r.active))
-            if len(rows) == BLOCK:
+            if len(rows) == block:
                 yield _block(rows)
                 rows = []
         if k == n_steps:

@@ -19,7 +19,7 @@ import os
 import sys
 from collections.abc import Callable, Iterable, Iterator, Sequence
 from concurrent.futures import ProcessPoolExecutor
-from dataclasses import dataclass, fields
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol
 
@@ -54,7 +54,7 @@ analytic oscillator by an O(step) error: the control switches on inside an RK4 s
 onset (about 0.013 m at step 0.005 s, 0.06 m at 0.02 s)."""
 
 CHUNK_STEPS = 10
-"""RK4 steps per chunk of the Python runs: how late after its minimum a run can stop."""
+"""Samples per block of the Python runs (one per step): how late after its minimum a run can stop."""
 
 
 class Trajectory(Protocol):
@@ -96,32 +96,6 @@ def first_minimum(blocks: Iterable[Trajectory], formulation: str) -> float:
                             "increase the scenario duration")
 
 
-def _continued(block: Samples, t0: float, e0: float, drop_first: bool) -> Samples:
-    """A block of a run restarted at time t0 with energy e0, as the whole run would have it."""
-    start = 1 if drop_first else 0
-    parts = {f.name: getattr(block, f.name)[start:] for f in fields(Samples)}
-    parts["time"] = parts["time"] + t0
-    parts["energy"] = parts["energy"] + e0
-    return Samples(**parts)
-
-
-def chunked_rk4(controller: AgentController, p: np.ndarray, q0: np.ndarray, qd0: np.ndarray,
-                n_steps: int, h: float, t0: float = 0.0) -> Iterator[Samples]:
-    """`simulate.rk4` in chunks of CHUNK_STEPS steps, each continuing from the last state.
-
-    The same RK4 steps as one call, so the same trajectory, but computed only as far as the
-    consumer reads. The pair constraints do not depend on t (SPEC 2 writes them in dp), so
-    restarting the clock of each chunk changes nothing but the time stamps, which are restored.
-    """
-    q, qd, energy, done = np.asarray(q0, float), np.asarray(qd0, float), 0.0, 0
-    while done < n_steps:
-        steps = min(CHUNK_STEPS, n_steps - done)
-        block = Samples.concatenate(list(rk4(controller, p, q, qd, steps, h)))
-        yield _continued(block, t0 + done * h, energy, drop_first=done > 0)
-        q, qd, energy = block.position[-1].ravel(), block.velocity[-1].ravel(), energy + block.energy[-1]
-        done += steps
-
-
 @dataclass(frozen=True)
 class _PythonCase:
     """What every Python run of one formulation shares: scenario, controller and free flight."""
@@ -146,7 +120,7 @@ def _python_case(path: str, formulation: str) -> _PythonCase:
     q0, qd0 = initial_state(scenario)
     p = scenario_parameters(controller, scenario)
     samples: list[Samples] = []
-    for block in chunked_rk4(controller, p, q0, qd0, scenario.n_steps, scenario.step):
+    for block in rk4(controller, p, q0, qd0, scenario.n_steps, scenario.step, block=CHUNK_STEPS):
         samples.append(block)
         if block.active_count.any():
             break
@@ -166,8 +140,8 @@ class PythonMinDistance:
         scenario = dataclasses.replace(case.scenario, omega=omega, zeta=zeta)
         p = scenario_parameters(case.controller, scenario)
         remaining = scenario.n_steps - round(case.prefix_time / scenario.step)
-        return first_minimum(chunked_rk4(case.controller, p, case.q, case.qd, remaining, scenario.step,
-                                         case.prefix_time), formulation)
+        return first_minimum(rk4(case.controller, p, case.q, case.qd, remaining, scenario.step,
+                                 t0=case.prefix_time, block=CHUNK_STEPS), formulation)
 
 
 @dataclass(frozen=True)
