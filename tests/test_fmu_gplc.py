@@ -396,3 +396,33 @@ def test_repeated_runs_reuse_one_extracted_fmu():
     np.testing.assert_allclose(second.position, reference.position, rtol=0, atol=SAME)
     np.testing.assert_allclose(second.energy, reference.energy, rtol=0, atol=SAME)
     assert np.abs(second.position - first.position).max() > 0.1
+
+
+ONE_AGENT = """
+name = "alone"
+formulation = "norm-centralized"
+duration = 1.0
+step = 0.01
+[parameters]
+mass = 2.0
+buffer = 1.0
+omega = 2.0
+zeta = 0.5
+[[agents]]
+position = [0.5, -1.0]
+velocity = [1.0, 2.0]
+"""
+
+
+@pytest.mark.parametrize("backend", ["fmu-cs", "fmu-me"])
+@pytest.mark.parametrize("formulation", FORMULATIONS)
+def test_a_lone_agent_flies_free_in_every_fmu(tmp_path, formulation, backend):
+    """No pair, no row (and no relation to latch): straight-line motion, zero force and energy."""
+    scenario = tmp_path / "alone.toml"
+    scenario.write_text(ONE_AGENT)
+    out = tmp_path / "alone.h5"
+    assert main(["simulate", str(scenario), "--formulation", formulation, "--backend", backend, "--out", str(out)]) == 0
+    run = read_run(out)
+    expected = np.array([0.5, -1.0]) + np.outer(run.time, [1.0, 2.0])
+    np.testing.assert_allclose(run.position[:, 0], expected, rtol=0, atol=1e-9)
+    assert np.all(run.control_force == 0) and np.all(run.energy == 0) and np.all(run.active_count == 0)

@@ -81,6 +81,7 @@ def closed_loop(controller: AgentController, kind: str, identifier: str, generat
     if kind == "me":   # relations latched between events: the solver sees a smooth law
         step, relations = controller.latched()
         n_relations = step.sparsity_in("mode").numel()
+    if n_relations:    # (a law without any relation, e.g. one agent, has nothing to latch)
         m = ca.MX.sym("m", n_relations)
         qdd, lam, f_c, active, regularized, g = step(q, qd, t, p_law, m)
         z, r = relations(q, qd, t, p_law)
