@@ -38,6 +38,8 @@ ITERATIONS = 4
 SCALE_FLOOR = 1e-6
 # Relative size of the last multiplier increment above which the step reports it regularized.
 REGULARIZED_TOL = 1e-6
+# Entries of the solved columns up to which the iterations are unrolled (the paper's systems: 36-48).
+UNROLL_LIMIT = 400
 LINEAR_SOLVER = "qr"  # self-contained in generated C (see DESIGN pitfalls)
 # The quasi-definite matrix is never singular; let tiny pivots through and check finiteness instead.
 SOLVER_OPTIONS = {"eps": 0.0}
@@ -69,9 +71,9 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
                  M: ca.SX, f: ca.SX, rows: Sequence[Row]) -> ca.Function:
     """The KKT step over fixed candidate rows as one Function of `inputs` (-> STEP_OUTPUTS).
 
-    Everything but the linear solve is SX, straight-line code in C: the rows and the KKT matrix
-    before it, the proximal iterations after it. The solve is one MX linear-solver node, whose
-    sparse QR stays small whatever the number of rows.
+    The rows and the KKT matrix are SX, straight-line code in C; so are the proximal iterations
+    after the solve for small systems. The solve is one MX linear-solver node, whose sparse QR
+    stays small whatever the number of rows.
     """
     n, m = M.shape[0], len(rows)
     A, b, g, _, active = stack_rows(rows, n)
@@ -81,7 +83,10 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     active = ca.if_else(on, 1, 0) if m else active
     K, rhs = _kkt_system(M, f, A, b, active)
     before = ca.Function(f"{name}_system", list(inputs), [K, rhs, A, active, g])
-    columns, A_in = ca.SX.sym("columns", K.shape[0], rhs.shape[1]), ca.SX.sym("A", A.sparsity())
+    # Small steps unroll the iterations into straight-line C; large ones keep CasADi's loops,
+    # since Y is dense (n + m) x n and unrolled it would make megabytes of C to compile.
+    kind = ca.SX if K.shape[0] * rhs.shape[1] <= UNROLL_LIMIT else ca.MX
+    columns, A_in = kind.sym("columns", K.shape[0], rhs.shape[1]), kind.sym("A", A.sparsity())
     qdd, lam, regularized = _proximal_iterations(columns, n)
     after = ca.Function(f"{name}_iterations", [columns, A_in], [qdd, lam, -ca.mtimes(A_in.T, lam), regularized])
     mx = [ca.MX.sym(nm, *x.shape) for nm, x in zip(input_names, inputs)]
@@ -165,7 +170,7 @@ def _kkt_system(M: ca.SX, f: ca.SX, A: ca.SX, b: ca.SX, active: ca.SX) -> tuple[
 def _proximal_iterations(columns: ca.SX, n: int) -> tuple[ca.SX, ca.SX, ca.SX]:
     """ITERATIONS proximal steps from the solved columns; see the module docstring."""
     if columns.shape[0] == n:  # no candidate row: free motion
-        return columns[:, 0], ca.SX(0, 1), ca.SX(0)
+        return columns[:, 0], type(columns)(0, 1), type(columns)(0)
     free, w, Y = columns[:, 0], columns[:, 1], columns[:, 2:]
     sol, increments = free + w, []
     for _ in range(ITERATIONS):
