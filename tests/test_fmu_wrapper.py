@@ -578,3 +578,6 @@ def test_runner_under_valgrind(cs, tmp_path):
                           str(library), description.guid, "1", "0.1", f"{CS_X}", f"{K}=-1"],
                          capture_output=True, text=True, timeout=120)
     assert bad.returncode == 1 and "k (vr 0) = -1 must be > 0" in bad.stderr, bad.stderr
+    typo = subprocess.run([str(runner), str(library), description.guid, "1", "0.1", f"{CS_X}", f"{K}=4x"],
+                          capture_output=True, text=True, timeout=60)
+    assert typo.returncode == 1 and "is not a number" in typo.stderr, typo.stderr

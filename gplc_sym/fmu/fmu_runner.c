@@ -104,14 +104,18 @@ static int set_values(const Api *api, fmi2Component c, int argc, char **argv)
 {
     int i;
     for (i = 0; i < argc; ++i) {
-        char *end;
+        char *end, *value_end;
         fmi2ValueReference vr = (fmi2ValueReference)strtoul(argv[i], &end, 10);
         fmi2Real value;
         if (end == argv[i] || *end != '=') {
             fprintf(stderr, "fmu_runner: expected VR=VALUE, got %s\n", argv[i]);
             return 0;
         }
-        value = strtod(end + 1, NULL);
+        value = strtod(end + 1, &value_end);
+        if (value_end == end + 1 || *value_end != '\0') {
+            fprintf(stderr, "fmu_runner: VALUE of %s is not a number\n", argv[i]);
+            return 0;
+        }
         if (api->set_real(c, &vr, 1, &value) != fmi2OK) {
             return 0;
         }
