@@ -9,6 +9,7 @@ import time
 from pathlib import Path
 
 from .analysis import select
+from .results import BACKENDS
 from .scenario import ScenarioError, formulation_name, load_scenario
 
 BAD_INPUT, FAILURE = 2, 1
@@ -117,7 +118,7 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("scenario", help="scenario file (TOML)")
     s.add_argument("--formulation", type=_formulation, help="override the scenario's formulation (name or 1-4)")
     s.add_argument("--set", action="append", metavar="KEY=VALUE", help="override a scenario key (repeatable)")
-    s.add_argument("--backend", choices=("python", "fmu-cs", "fmu-me"), default="python")
+    s.add_argument("--backend", choices=BACKENDS, default="python")
     s.add_argument("--out", help="result file (default: NAME_FORMULATION_BACKEND.h5)")
     s.add_argument("--force", action="store_true", help="overwrite an existing result file")
     s.set_defaults(func=cmd_simulate)

@@ -11,11 +11,10 @@ from tqdm import tqdm
 
 from . import __version__
 from .formulations import AgentController, agent_parameters, build_controller
-from .results import RunWriter, parameters_of
+from .results import BACKENDS, RunWriter, parameters_of
 from .scenario import Scenario
 from .simulate import Samples, rk4
 
-BACKENDS = ("python", "fmu-cs", "fmu-me")
 
 
 def controller_for(scenario: Scenario) -> AgentController:
