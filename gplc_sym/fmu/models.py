@@ -16,6 +16,7 @@ from __future__ import annotations
 import casadi as ca
 
 from ..formulations import AgentController
+from ..kkt import Controller
 from .contract import MODEL_INPUTS, MODEL_OUTPUTS, ModelInfo, Variable
 
 
@@ -113,19 +114,46 @@ def _model_function(identifier: str, inputs: list, outputs: list) -> ca.Function
 
 def controller_only(controller: AgentController, identifier: str, generator: str,
                     p=None) -> tuple[ModelInfo, ca.Function]:
-    """The control law alone: positions and velocities in, forces and multipliers out."""
+    """The agents' control law alone: positions and velocities in, forces and multipliers out."""
     n = controller.system.n // 2
     law = _law_parameters(controller, p)
-    p, t, x, u = ca.MX.sym("p", len(law)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 4 * n)
-    _, lam, f_c, active, regularized, g = controller.step(u[:2 * n], u[2 * n:], t, p)
+    return _controller_model(
+        controller, identifier, generator, law, tuple(range(len(law))),
+        _agent_variables(n, POSITION) + _agent_variables(n, VELOCITY), _agent_variables(n, FORCE),
+        f"GPLC controller for {n} agents ({controller.formulation}): measured states in, control forces out")
+
+
+def system_controller(controller: Controller, identifier: str, generator: str) -> tuple[ModelInfo, ca.Function]:
+    """Any System's control law alone, for a user's own plant: q, qd in; f_c and rows out.
+
+    Parameters keep the system's names (`L`, or `w[0]`, `w[1]` for a vector) and defaults; the
+    FMU's time is the law's t, so time-dependent constraints follow the importer's clock.
+    """
+    s = controller.system
+    defaults = s.parameter_vector()
+    params = []
+    for name, sl in s.parameter_slices().items():
+        size = sl.stop - sl.start
+        params += [Variable(name if size == 1 else f"{name}[{k}]", f"parameter {name}", None, float(defaults[sl.start + k]))
+                   for k in range(size)]
+    coordinates = [Variable(f"q[{i}]", f"coordinate {i}") for i in range(s.n)]
+    velocities = [Variable(f"qd[{i}]", f"velocity of coordinate {i}") for i in range(s.n)]
+    forces = [Variable(f"f_c[{i}]", f"control force on coordinate {i}") for i in range(s.n)]
+    return _controller_model(controller, identifier, generator, params, (), coordinates + velocities, forces,
+                             f"GPLC controller of system {s.name}: coordinates and velocities in, control forces out")
+
+
+def _controller_model(controller, identifier: str, generator: str, params: list[Variable], positive: tuple,
+                      measured: list[Variable], forces: list[Variable], description: str) -> tuple[ModelInfo, ca.Function]:
+    n = controller.system.n
+    p, t, x, u = ca.MX.sym("p", len(params)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 2 * n)
+    _, lam, f_c, active, regularized, g = controller.step(u[:n], u[n:], t, p)
     function = _model_function(identifier, [p, t, x, u],
                                [ca.MX(0, 1), ca.vertcat(f_c, ca.sum1(active), regularized, lam, g, active), ca.MX(0, 1)])
     info = ModelInfo(
-        identifier=identifier, kind="controller",
-        description=f"GPLC controller for {n} agents ({controller.formulation}): measured states in, control forces out",
-        parameters=tuple(law), positive=tuple(range(len(law))), states=(), state_start=(),
-        inputs=tuple(_agent_variables(n, POSITION) + _agent_variables(n, VELOCITY)),
-        outputs=tuple(_agent_variables(n, FORCE) + _row_outputs(controller)),
+        identifier=identifier, kind="controller", description=description,
+        parameters=tuple(params), positive=positive, states=(), state_start=(),
+        inputs=tuple(measured), outputs=tuple(forces + _row_outputs(controller)),
         n_event_indicators=0, generator=generator)
     return info, function
 

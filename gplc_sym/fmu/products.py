@@ -19,6 +19,7 @@ import casadi as ca
 
 from .. import __version__
 from ..formulations import build_controller, system_name
+from ..kkt import Controller
 from ..run import initial_state, scenario_parameters
 from ..scenario import Scenario
 from . import models
@@ -58,9 +59,13 @@ def model_for(formulation: str, n_agents: int, kind: str, scenario: Scenario | N
             info, fn = models.controller_only(controller, identifier, GENERATOR, p)
         else:
             info, fn = models.closed_loop(controller, kind, identifier, GENERATOR, p, q0, qd0)
-    # the banner of the generated C names the exact model it came from
+    return _stamped(info, fn), [fn]
+
+
+def _stamped(info: ModelInfo, fn: ca.Function) -> ModelInfo:
+    """`info` whose generator line (the banner of the generated C) names the exact model."""
     digest = hashlib.sha256(fn.serialize().encode()).hexdigest()
-    return dataclasses.replace(info, generator=f"{GENERATOR}; model sha256 {digest}"), [fn]
+    return dataclasses.replace(info, generator=f"{GENERATOR}; model sha256 {digest}")
 
 
 def cached_build(info: ModelInfo, functions: list[ca.Function], step: float = 0.005) -> Path:
@@ -147,3 +152,10 @@ def write_generated(root: Path = GENERATED) -> list[Path]:
 if __name__ == "__main__":
     for path in write_generated():
         print(path)
+
+
+def build_controller_fmu(controller: Controller, out: Path) -> Path:
+    """A controller-only FMU of any System's law (models.system_controller), built to `out`."""
+    identifier = f"gplc_{controller.system.name}_controller"
+    info, fn = models.system_controller(controller, identifier, GENERATOR)
+    return build_fmu(_stamped(info, fn), [fn], Path(out))
