@@ -38,6 +38,7 @@ from typing import Callable
 
 import numpy as np
 
+from bench_core import best_of  # the scripts of experiments/bench/ share one timing rule
 from gplc_sym.codegen import generate_bundle
 from gplc_sym.formulations import AgentController, build_controller
 from gplc_sym.fmu import compile_flags, products
@@ -51,16 +52,6 @@ from gplc_sym.simulate import Samples
 HERE = Path(__file__).resolve().parent
 PAPER = HERE.parent / "paper" / "headon.toml"
 TARGETS = {"c_step_ns": 1000.0, "c_vs_casadi": 50.0, "fmu_vs_python": 20.0, "build_s": 5.0}
-
-
-def best_of(fn: Callable[[], object], repeat: int) -> float:
-    """Best wall time of `repeat` calls of fn, in seconds."""
-    times = []
-    for _ in range(repeat):
-        start = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - start)
-    return min(times)
 
 
 def trajectory_states(scenario) -> tuple[Samples, np.ndarray]:
