@@ -12,7 +12,7 @@ from __future__ import annotations
 import math
 from dataclasses import asdict, dataclass
 
-from .scenario import NORM_BASED
+from .formulations import NORM_BASED
 
 
 def overshoot_factor(zeta: float) -> float:

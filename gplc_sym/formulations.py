@@ -16,11 +16,36 @@ import numpy as np
 from .agents import PairConstraint, component_pair, norm_pair, pair_constraints, pair_rows, pairs, partitioned_row
 from .constraint import Row
 from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
-from .scenario import FORMULATIONS as NAMES
 from .system import System
 
-FORMULATIONS = dict(zip(NAMES, [(norm_pair, False), (component_pair, False),
-                                 (component_pair, True), (norm_pair, True)]))
+FORMULATIONS = {  # canonical name: (pair constraint, decentralized); index + 1 is the paper's number
+    "norm-centralized": (norm_pair, False),
+    "component-centralized": (component_pair, False),
+    "component-decentralized": (component_pair, True),
+    "norm-decentralized": (norm_pair, True),
+}
+NAMES = tuple(FORMULATIONS)
+NORM_BASED = tuple(name for name, (pair, _) in FORMULATIONS.items() if pair is norm_pair)
+"""Formulations whose buffers are circles (the rest use rectangles)."""
+
+
+def formulation_name(value: str | int) -> str:
+    """Canonical formulation name for a name, a digit "1".."4" or an int 1..4.
+
+    The digits are the paper's numbering, accepted so that ``--formulation 2`` works.
+    """
+    if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= len(NAMES):
+        return NAMES[value - 1]
+    if isinstance(value, str):
+        text = value.strip().lower()
+        if text in NAMES:
+            return text
+        if text.isdigit() and 1 <= int(text) <= len(NAMES):
+            return NAMES[int(text) - 1]
+    accepted = ", ".join(f"{name} ({number})" for number, name in enumerate(NAMES, 1))
+    raise ValueError(f"unknown formulation {value!r}; accepted: {accepted}")
+
+
 PAPER_DEFAULTS = {"mass": 10.0, "buffer": 6.0, "omega": 2.0, "zeta": 0.5}
 KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid"]
 

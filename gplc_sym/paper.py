@@ -22,7 +22,8 @@ from tqdm import tqdm
 from .analysis import Selection, select
 from .results import Run, read_run
 from .run import run_scenario
-from .scenario import FORMULATIONS, load_scenario
+from .formulations import NAMES as FORMULATIONS
+from .scenario import load_scenario
 from .sweep import (AGREEMENT_BOUND, EDGE_MARGIN, FULL_GRID, QUICK_GRID, SweepResult, approach_distance,
                     available_workers, first_minimum, head_on_geometry, min_distance_function, parallel_map,
                     run_sweep)

@@ -23,7 +23,7 @@ from matplotlib.lines import Line2D  # noqa: E402
 from matplotlib.patches import Circle, Patch, Rectangle  # noqa: E402
 
 from .results import Run  # noqa: E402
-from .scenario import FORMULATIONS  # noqa: E402
+from .formulations import NAMES as FORMULATIONS  # noqa: E402
 
 NAMES = {name: f"F{number} {name}" for number, name in enumerate(FORMULATIONS, 1)}
 STYLES = dict(zip(FORMULATIONS, ["-", "--", ":", "-."]))

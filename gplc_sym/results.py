@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 
-from gplc_sym.scenario import NORM_BASED, formulation_name
+from .formulations import NORM_BASED, formulation_name
 
 FORMAT, FORMAT_VERSION = "gplc-run", 1
 BACKENDS = ("python", "fmu-cs", "fmu-me")

@@ -19,15 +19,7 @@ from typing import NoReturn
 
 import tomli_w
 
-FORMULATIONS = (
-    "norm-centralized",
-    "component-centralized",
-    "component-decentralized",
-    "norm-decentralized",
-)
-"""Canonical formulation names; index + 1 is the paper's formulation number."""
-NORM_BASED = (FORMULATIONS[0], FORMULATIONS[3])
-"""Formulations whose buffers are circles (the rest use rectangles)."""
+from .formulations import NAMES, NORM_BASED, formulation_name
 
 TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents")
 PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta")
@@ -41,23 +33,6 @@ MULTIPLE_TOLERANCE = 1e-9
 
 class ScenarioError(ValueError):
     """Bad scenario input; the message names the file and the key."""
-
-
-def formulation_name(value: str | int) -> str:
-    """Canonical formulation name for a name, a digit "1".."4" or an int 1..4.
-
-    The digits are the paper's numbering, accepted so that ``--formulation 2`` works.
-    """
-    if isinstance(value, int) and not isinstance(value, bool) and 1 <= value <= len(FORMULATIONS):
-        return FORMULATIONS[value - 1]
-    if isinstance(value, str):
-        text = value.strip().lower()
-        if text in FORMULATIONS:
-            return text
-        if text.isdigit() and 1 <= int(text) <= len(FORMULATIONS):
-            return FORMULATIONS[int(text) - 1]
-    accepted = ", ".join(f"{name} ({number})" for number, name in enumerate(FORMULATIONS, 1))
-    raise ValueError(f"unknown formulation {value!r}; accepted: {accepted}")
 
 
 @dataclass(frozen=True)
@@ -250,7 +225,7 @@ class _Checker:
 
     def formulation(self, data: dict) -> str:
         if "formulation" not in data:
-            names = ", ".join(FORMULATIONS)
+            names = ", ".join(NAMES)
             self.fail("formulation", f"missing; give it in the file or with --formulation ({names})")
         try:
             return formulation_name(data["formulation"])

@@ -29,7 +29,8 @@ from tqdm import tqdm
 from .analysis import omega_for_distance, predicted_min_distance
 from .formulations import AgentController
 from .run import controller_for, initial_state, samples_for, scenario_parameters
-from .scenario import NORM_BASED, Scenario, load_scenario
+from .formulations import NORM_BASED
+from .scenario import Scenario, load_scenario
 from .simulate import Samples, rk4
 
 MinDistance = Callable[[str, float, float], float]

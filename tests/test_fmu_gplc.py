@@ -32,7 +32,8 @@ from gplc_sym.fmu import simulate as fmu_simulate
 from gplc_sym.formulations import build_controller
 from gplc_sym.results import Run, read_run
 from gplc_sym.run import python_samples, scenario_parameters
-from gplc_sym.scenario import NORM_BASED, load_scenario
+from gplc_sym.formulations import NORM_BASED
+from gplc_sym.scenario import load_scenario
 from gplc_sym.simulate import Samples, SimulationError
 
 from conftest import FORMULATIONS, PAPER

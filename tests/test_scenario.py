@@ -6,11 +6,10 @@ from pathlib import Path
 
 import pytest
 
+from gplc_sym.formulations import NAMES as FORMULATIONS, formulation_name
 from gplc_sym.scenario import (
-    FORMULATIONS,
     Agent,
     ScenarioError,
-    formulation_name,
     load_scenario,
     parse_override,
     scenario_from_dict,

@@ -14,7 +14,8 @@ import numpy as np
 
 from gplc_sym.formulations import build_controller
 from gplc_sym.run import python_samples
-from gplc_sym.scenario import FORMULATIONS, load_scenario
+from gplc_sym.formulations import NAMES as FORMULATIONS
+from gplc_sym.scenario import load_scenario
 from gplc_sym.simulate import Samples
 
 from pathlib import Path

@@ -46,7 +46,8 @@ from gplc_sym.fmu.package import build_fmu
 from gplc_sym.fmu.simulate import fmu_samples
 from gplc_sym.kkt import kkt_step_numpy
 from gplc_sym.run import controller_for, python_samples, scenario_parameters
-from gplc_sym.scenario import FORMULATIONS, load_scenario
+from gplc_sym.formulations import NAMES as FORMULATIONS
+from gplc_sym.scenario import load_scenario
 from gplc_sym.simulate import Samples
 
 HERE = Path(__file__).resolve().parent

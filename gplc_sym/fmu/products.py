@@ -25,7 +25,7 @@ from ..scenario import Scenario
 from . import models
 from .contract import ModelInfo
 from ..codegen import generate_bundle
-from ..scenario import FORMULATIONS
+from ..formulations import NAMES as FORMULATIONS
 from .package import FMI_HEADERS, build_fmu, compile_flags, fmu_files
 
 KINDS = ("cs", "me", "controller", "plant")
