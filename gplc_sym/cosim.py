@@ -22,7 +22,7 @@ and both agents:
     norm-decentralized        2.96e-2 m  6.33e-3 m  1.60e-2 m  4.22e-3 m
 
 COSIM_BOUND_M is the largest at 0.005 s with a margin of 1.7; the tests hold the co-simulation to
-it. The
+it on the paper case. The
 energy differs more visibly, by up to 9 J of the 1000 J dissipated and only transiently: at the
 onset (exactly on a sample, t = 0.4 s) the closed loop's last RK4 stage already sees the row
 active while the hold applies the force one step later.
@@ -38,55 +38,35 @@ import numpy as np
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Slave
 
-from .fmu.contract import STEP_NAME
 from .fmu.products import cached_fmu
-from .fmu.simulate import LoadedFMU, load, row_names
-from .scenario import MULTIPLE_TOLERANCE, Scenario
-from .simulate import Samples, SimulationError
+from .fmu.simulate import FMUError, LoadedFMU, fmu_messages, load, start_values
+from .fmu.variables import ENERGY, law_output_names, naming
+from .laws import Law, law_of
+from .record import Samples
+from .scenario import MULTIPLE_TOLERANCE
 
 COSIM_BOUND_M = 0.15
-"""Largest allowed position deviation [m] from the closed loop at h = 0.005 s (module docstring)."""
+"""Largest allowed position deviation [m] from the closed loop at h = 0.005 s on the paper case
+(module docstring)."""
 PLANT_STEP = 0.005
 """Default RK4 substep built into the plant; the master sets it to the communication step."""
+BLOCK = 256
 
 
-def _agent_names(n_agents: int, fields: tuple[str, ...]) -> list[str]:
-    """FMU variable names agent[i].<field>, agents outer, in models.py's order."""
-    return [f"agent[{i}].{f}" for i in range(n_agents) for f in fields]
+def measurement_names(law: Law) -> list[str]:
+    """What the plant measures and the controller reads: all coordinates, then all velocities."""
+    names = naming(law.is_agents)
+    return [names.coordinate(i).name for i in range(law.n)] + [names.velocity(i).name for i in range(law.n)]
 
 
-def measurement_names(n_agents: int) -> list[str]:
-    """What the plant measures and the controller reads: all positions, then all velocities."""
-    return _agent_names(n_agents, ("x", "y")) + _agent_names(n_agents, ("vx", "vy"))
+def command_names(law: Law) -> list[str]:
+    """What the controller computes: control forces, applied forces, then the law's outputs."""
+    return [v.name for v in naming(law.is_agents).forces(law.n)] + law_output_names(len(law.names))
 
 
-def force_names(n_agents: int) -> list[str]:
-    return _agent_names(n_agents, ("fx", "fy"))
-
-
-def row_output_names(n_rows: int) -> list[str]:
-    """The controller's outputs after the forces: active count, then value, lambda, active per row."""
-    return ["active_count"] + [f"constraint[{k}].{what}" for what in ("value", "lambda", "active")
-                               for k in range(n_rows)]
-
-
-def controller_values(scenario: Scenario) -> dict[str, float]:
-    """The control law's parameters: per-agent mass and buffer, omega, zeta."""
-    values = {"omega": scenario.omega, "zeta": scenario.zeta}
-    for i, a in enumerate(scenario.agents):
-        values[f"agent[{i}].mass"] = a.mass
-        values[f"agent[{i}].buffer_x"], values[f"agent[{i}].buffer_y"] = a.buffer
-    return values
-
-
-def plant_values(scenario: Scenario, step: float) -> dict[str, float]:
-    """The plant's parameters: masses, initial state, and its RK4 substep."""
-    values = {STEP_NAME: step}
-    for i, a in enumerate(scenario.agents):
-        values[f"agent[{i}].mass"] = a.mass
-        values[f"agent[{i}].x0"], values[f"agent[{i}].y0"] = a.position
-        values[f"agent[{i}].vx0"], values[f"agent[{i}].vy0"] = a.velocity
-    return values
+def actuation_names(law: Law) -> list[str]:
+    """The plant's inputs: the control force on every coordinate."""
+    return [naming(law.is_agents).control_force(i).name for i in range(law.n)]
 
 
 @dataclass
@@ -125,58 +105,72 @@ def communication_steps(duration: float, step: float) -> int:
     return n
 
 
-def cosimulate(scenario: Scenario, communication_step: float = 0.005) -> Samples:
-    """Co-simulate the scenario's controller FMU with a plant FMU; one sample per communication point.
+def cosim_samples(law: Law, scenario, communication_step: float) -> Iterator[Samples]:
+    """Co-simulate the law's controller FMU with its plant FMU; one sample per communication point.
 
     The FMUs come from the cache (built on first use); each is extracted and instantiated once
     per process and reset per run (gplc_sym.fmu.simulate.load). A value either FMU refuses or a
-    non-finite result inside one is a SimulationError naming both FMUs and the time.
+    non-finite result inside one is an FMUError naming both FMUs and the time.
     """
     n_steps = communication_steps(scenario.duration, communication_step)
-    n, n_rows = scenario.n_agents, len(row_names(scenario.formulation, scenario.n_agents))
-    controller = _Slave(load(cached_fmu(scenario.formulation, n, "controller"), "controller"))
-    plant = _Slave(load(cached_fmu(scenario.formulation, n, "plant", PLANT_STEP), "plant"))
-    samples: list[tuple[float, list[float], list[float]]] = []
+    controller = _Slave(load(cached_fmu(law, "controller"), "controller"))
+    plant = _Slave(load(cached_fmu(law, "plant", PLANT_STEP), "plant"))
+    rows: list[tuple[float, list[float], list[float]]] = []
+    reached = 0.0
     try:
-        samples.extend(_master(controller, plant, scenario, communication_step, n_steps, n_rows))
+        for sample in _master(controller, plant, law, communication_step, n_steps):
+            rows.append(sample)
+            reached = sample[0]
+            if len(rows) == BLOCK:
+                yield _to_samples(rows, law)
+                rows = []
     except FMICallException as exc:
-        reached = f"after t = {samples[-1][0]:.6g} s" if samples else "at t = 0"
-        raise SimulationError(f"co-simulation of {controller.loaded.path.name} with {plant.loaded.path.name} "
-                              f"failed {reached}: {exc}") from exc
-    return _to_samples(samples, n, n_rows)
+        detail = fmu_messages()
+        raise FMUError(f"co-simulation of {controller.loaded.path.name} with {plant.loaded.path.name} "
+                       f"failed at t = {reached:.6g} s: {exc}" + (f" ({detail})" if detail else "")) from exc
+    if rows:
+        yield _to_samples(rows, law)
 
 
-def _master(controller: _Slave, plant: _Slave, scenario: Scenario, h: float, n_steps: int,
-            n_rows: int) -> Iterator[tuple[float, list[float], list[float]]]:
+def cosimulate(scenario, communication_step: float = 0.005) -> Samples:
+    """The whole co-simulation of a scenario as one block (for scripts and tests)."""
+    law = law_of(scenario)
+    return Samples.concatenate(cosim_samples(law, scenario, communication_step))
+
+
+def _master(controller: _Slave, plant: _Slave, law: Law, h: float,
+            n_steps: int) -> Iterator[tuple[float, list[float], list[float]]]:
     """The fixed-step master loop: measure, control, actuate, step both; yields (t, plant y, controller y)."""
-    n = scenario.n_agents
-    ctl, pl = controller.start(controller_values(scenario)), plant.start(plant_values(scenario, h))
-    measured = plant.refs(measurement_names(n) + ["energy"])
-    measured_in = controller.refs(measurement_names(n))
-    commands = controller.refs(force_names(n) + row_output_names(n_rows))
-    actuated = plant.refs(force_names(n))
+    n = law.n
+    ctl = controller.start(start_values(law, "controller"))
+    pl = plant.start({k: v for k, v in start_values(law, "cs", h).items() if k in plant.vr})
+    measured = plant.refs(measurement_names(law) + [ENERGY])
+    measured_in = controller.refs(measurement_names(law))
+    commands = controller.refs(command_names(law))
+    actuated = plant.refs(actuation_names(law))
     for k in range(n_steps + 1):
         t = k * h
         x = pl.getReal(measured)
-        ctl.setReal(measured_in, x[:4 * n])
+        ctl.setReal(measured_in, x[:2 * n])
         y = ctl.getReal(commands)
         yield t, x, y
         if k == n_steps:
             break
-        pl.setReal(actuated, y[:2 * n])
+        pl.setReal(actuated, y[:n])
         pl.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         ctl.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     pl.terminate()
     ctl.terminate()
 
 
-def _to_samples(samples: list[tuple[float, list[float], list[float]]], n: int, n_rows: int) -> Samples:
+def _to_samples(rows: list[tuple[float, list[float], list[float]]], law: Law) -> Samples:
     """Master samples (t, plant outputs, controller outputs) as one Samples block."""
-    t = np.array([s[0] for s in samples])
-    x = np.array([s[1] for s in samples])
-    y = np.array([s[2] for s in samples])
-    k, f = len(samples), 2 * n
-    rows = y[:, f + 1:].reshape(k, 3, n_rows)
-    return Samples(t, x[:, :2 * n].reshape(k, n, 2), x[:, 2 * n:4 * n].reshape(k, n, 2),
-                   y[:, :f].reshape(k, n, 2), x[:, 4 * n], y[:, f].round().astype(np.int32),
-                   rows[:, 0], rows[:, 1], (rows[:, 2] > 0.5).astype(np.uint8))
+    n, m = law.n, len(law.names)
+    t = np.array([r[0] for r in rows])
+    x = np.array([r[1] for r in rows]).reshape(len(rows), 2 * n + 1)
+    y = np.array([r[2] for r in rows]).reshape(len(rows), 2 * n + 2 + 3 * m)
+    lam, g, active = (y[:, 2 * n + 2 + k * m:2 * n + 2 + (k + 1) * m] for k in range(3))
+    return Samples(time=t, q=x[:, :n], qd=x[:, n:2 * n], control_force=y[:, :n], applied_force=y[:, n:2 * n],
+                   energy=x[:, 2 * n], active_count=y[:, 2 * n].round().astype(np.int32),
+                   regularized=(y[:, 2 * n + 1] > 0.5).astype(np.uint8), dropped_count=np.zeros(len(rows), np.int32),
+                   value=g, multiplier=lam, active=(active > 0.5).astype(np.uint8))

@@ -47,7 +47,7 @@ def formulation_name(value: str | int) -> str:
 
 
 PAPER_DEFAULTS = {"mass": 10.0, "buffer": 6.0, "omega": 2.0, "zeta": 0.5}
-KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid"]
+KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid", "force"]
 
 
 class AgentController(Protocol):
@@ -103,6 +103,7 @@ def agent_kernel(pair: PairConstraint, name: str, slots: int, latched: bool = Fa
     dp, dv = ca.SX.sym("dp", 2 * slots), ca.SX.sym("dv", 2 * slots)
     r_i, r_j = ca.SX.sym("r_i", 2 * slots), ca.SX.sym("r_j", 2 * slots)
     side, valid = ca.SX.sym("side", slots), ca.SX.sym("valid", slots)
+    f = ca.SX.sym("force", 2)  # the agent's applied force (its System's f, evaluated by the caller)
     q, qd, ri, rj, t, rows = pair_rows(pair, omega, zeta)
     kernel_rows: list[Row] = []
     for k in range(slots):
@@ -113,9 +114,9 @@ def agent_kernel(pair: PairConstraint, name: str, slots: int, latched: bool = Fa
             A = ca.if_else(side[k] < 0.5, own_i.A, own_j.A)
             g, c, A, b, active = ca.substitute([row.g, row.c, A, row.b_hat, row.active], *relative)
             kernel_rows.append(Row(f"{row.name}#{k}", g, c, A, b, ca.logic_and(active, valid[k] > 0.5)))
-    inputs = [mass, omega, zeta, dp, dv, r_i, r_j, side, valid]
+    inputs = [mass, omega, zeta, dp, dv, r_i, r_j, side, valid, f]
     build = latched_kkt_function if latched else kkt_function
-    return build(f"{name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), ca.SX.zeros(2), kernel_rows)
+    return build(f"{name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), f, kernel_rows)
 
 
 class DecentralizedController:
@@ -155,6 +156,7 @@ class DecentralizedController:
             cols["r_j"].append(ca.vertcat(*[pos(sym["buffer"], j) for _, j in ij], ca.SX.ones(2 * fill)))
             cols["side"].append(ca.vertcat(*[float(a != i) for i, _ in ij], ca.SX.zeros(fill)))
             cols["valid"].append(ca.vertcat(ca.SX.ones(len(nb)), ca.SX.zeros(fill)))
+            cols["force"].append(pos(s.forces, a))
         outs = [ca.horzcat(*cols[k]) for k in KERNEL_INPUTS]
         return ca.Function(f"{s.name}_gather", [s.q, s.qd, s.t, s.p], outs, STEP_INPUTS, KERNEL_INPUTS)
 
@@ -168,8 +170,8 @@ class DecentralizedController:
         return self._stepped(self.kernel.map(n_agents, "serial")(*gathered), args)
 
     def _stepped(self, outs, args, extra=()) -> ca.Function:
-        qdd, lam, f_c, active, reg, g = outs
-        outs = [ca.densify(ca.vec(x)) for x in (qdd, lam, f_c, active, ca.mmax(reg), g)]
+        qdd, lam, f_c, active, reg, g, f = outs
+        outs = [ca.densify(ca.vec(x)) for x in (qdd, lam, f_c, active, ca.mmax(reg), g, f)]
         names = [*STEP_INPUTS, *(nm for nm, _ in extra)]
         return ca.Function(f"{self.system.name}_kkt_step", [*args, *(x for _, x in extra)], outs, names, STEP_OUTPUTS)
 

@@ -1,71 +1,128 @@
-"""One straight path from a scenario to its HDF5 result, for every backend."""
+"""One straight path from a scenario to its HDF5 result, for every backend and every law.
+
+scenario -> Law (laws.py) -> a backend's stream of Samples blocks -> RunWriter (results.py).
+The backends are registered here, where they are dispatched: each is a function
+(law, scenario) -> Iterator[Samples].
+
+A run asked to stop (SIGINT, SIGTERM) keeps what it computed as RUN.partial.h5; the stop is
+taken between blocks, never in the middle of writing one, so every dataset of the partial file
+has the same length.
+"""
 
 from __future__ import annotations
 
+import signal
 import sys
+import threading
+from contextlib import contextmanager
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
-import numpy as np
 from tqdm import tqdm
 
 from . import __version__
-from .formulations import AgentController, agent_parameters, build_controller
-from .results import BACKENDS, RunWriter, parameters_of
-from .scenario import Scenario
-from .simulate import Samples, rk4
+from .laws import Law, law_of
+from .record import Samples
+from .results import Interrupted, RunWriter
+from .simulate import rk4
+
+Backend = Callable[[Law, object], Iterator[Samples]]
 
 
-
-def controller_for(scenario: Scenario) -> AgentController:
-    return build_controller(scenario.formulation, scenario.n_agents)
-
-
-def initial_state(scenario: Scenario) -> tuple[np.ndarray, np.ndarray]:
-    q0 = np.array([a.position for a in scenario.agents], float).ravel()
-    qd0 = np.array([a.velocity for a in scenario.agents], float).ravel()
-    return q0, qd0
+def _python(law: Law, scenario) -> Iterator[Samples]:
+    return rk4(law, scenario.n_steps, scenario.step, scenario.output_every)
 
 
-def scenario_parameters(controller: AgentController, scenario: Scenario) -> np.ndarray:
-    return agent_parameters(controller.system, [a.mass for a in scenario.agents],
-                            [a.buffer for a in scenario.agents], scenario.omega, scenario.zeta)
-
-
-def python_samples(scenario: Scenario) -> tuple[list[str], Iterator[Samples]]:
-    """Row names and the sample blocks of the Python reference run."""
-    controller = controller_for(scenario)
-    q0, qd0 = initial_state(scenario)
-    p = scenario_parameters(controller, scenario)
-    return controller.names, rk4(controller, p, q0, qd0, scenario.n_steps, scenario.step, scenario.output_every)
-
-
-def samples_for(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[Samples]]:
-    if backend == "python":
-        return python_samples(scenario)
-    if backend in ("fmu-cs", "fmu-me"):
+def _fmu(kind: str) -> Backend:
+    def backend(law: Law, scenario) -> Iterator[Samples]:
+        from .fmu.products import cached_fmu
         from .fmu.simulate import fmu_samples
-        return fmu_samples(scenario, backend)
-    raise ValueError(f"unknown backend {backend!r}; expected one of {BACKENDS}")
+        return fmu_samples(law, scenario, kind, cached_fmu(law, kind))
+    return backend
 
 
-def run_scenario(scenario: Scenario, out: Path, backend: str = "python", force: bool = False,
+def _cosim(law: Law, scenario) -> Iterator[Samples]:
+    from .cosim import cosim_samples
+    return cosim_samples(law, scenario, scenario.output_interval)
+
+
+BACKENDS: dict[str, Backend] = {
+    "python": _python,
+    "fmu-cs": _fmu("cs"),
+    "fmu-me": _fmu("me"),
+    "fmu-cosim": _cosim,
+}
+"""Every backend by the name files and the command line use. fmu-cosim: the controller FMU and
+the plant FMU co-simulated with a communication step of the scenario's output_interval."""
+
+
+def samples_for(scenario, backend: str) -> tuple[Law, Iterator[Samples]]:
+    """The law of the scenario and the sample blocks of its run on `backend`."""
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
+    law = law_of(scenario)
+    return law, BACKENDS[backend](law, scenario)
+
+
+def run_scenario(scenario, out: Path, backend: str = "python", force: bool = False,
                  progress: bool = False) -> Path:
     """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5).
 
-    `progress` shows a bar of simulated time on stderr (the command line turns it on).
+    `progress` shows a bar of simulated time on stderr (the command line turns it on). On
+    SIGINT or SIGTERM the samples so far are kept in RUN.partial.h5 and Interrupted is raised.
     """
-    names, blocks = samples_for(scenario, backend)
+    law, blocks = samples_for(scenario, backend)
     bar = tqdm(total=round(scenario.duration, 9), unit="s", desc=f"{scenario.name} ({backend})",
                disable=not progress, file=sys.stderr, leave=False, bar_format=BAR)
-    with bar, RunWriter(out, formulation=scenario.formulation, backend=backend, scenario=scenario.source,
-                        parameters=parameters_of(scenario), n_agents=scenario.n_agents,
-                        constraint_names=names, force=force, version=__version__) as writer:
-        for b in blocks:
-            writer.append(b.time, b.position, b.velocity, b.control_force, b.energy, b.active_count,
-                          value=b.value, multiplier=b.multiplier, active=b.active)
-            bar.update(float(b.time[-1]) - bar.n)
+    writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
+                       parameters=law.parameters, layout=law.layout, constraint_names=law.names,
+                       row_units=law.row_units, force=force, version=__version__)
+    with bar, writer, stop_requests() as stop:
+        for block in blocks:
+            with stop.deferred():
+                writer.append(block)
+            bar.update(float(block.time[-1]) - bar.n)
     return Path(out)
+
+
+class _Stop:
+    """SIGINT/SIGTERM become Interrupted, but never inside a `deferred()` section."""
+
+    def __init__(self) -> None:
+        self.depth, self.pending = 0, None
+
+    def handler(self, signum, frame) -> None:
+        reason = Interrupted(f"stopped by {signal.Signals(signum).name}")
+        if self.depth:
+            self.pending = reason
+        else:
+            raise reason
+
+    @contextmanager
+    def deferred(self):
+        self.depth += 1
+        try:
+            yield
+        finally:
+            self.depth -= 1
+            if not self.depth and self.pending is not None:
+                reason, self.pending = self.pending, None
+                raise reason
+
+
+@contextmanager
+def stop_requests():
+    """Turn SIGINT and SIGTERM into Interrupted while a run writes (main thread only)."""
+    stop = _Stop()
+    if threading.current_thread() is not threading.main_thread():
+        yield stop
+        return
+    previous = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield stop
+    finally:
+        for s, h in previous.items():
+            signal.signal(s, h)
 
 
 BAR = "{desc}: {percentage:3.0f}%|{bar}| t = {n:.3g} of {total:.3g} s [{elapsed}<{remaining}]"

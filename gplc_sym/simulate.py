@@ -2,70 +2,70 @@
 
 The state is [q, qd, E]: the work of the control forces E is integrated by the same RK4, so the
 energy in a result file is exactly what the FMUs compute. This backend is the reference, not
-the fast path: it calls the CasADi Function at every stage and stays simple and exact.
+the fast path: it calls the CasADi Function at every stage and stays simple and exact. It
+serves every law, agents or a user's System, and yields the run record (record.Samples).
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
 from typing import Iterator
 
 import numpy as np
 
-from .kkt import evaluate_step
-from .formulations import AgentController
+from .kkt import StepResult, evaluate_step
+from .laws import Law
+from .record import Samples
 
 BLOCK = 256  # samples per block handed to the result writer
 
 
 class SimulationError(RuntimeError):
-    """The control law produced a non-finite value: reported, never integrated silently."""
+    """The run cannot go on (a non-finite state or control): reported, never integrated silently."""
 
 
-@dataclass
-class Samples:
-    """A block of output samples (leading axis: sample), the shape of a result file's datasets."""
-
-    time: np.ndarray
-    position: np.ndarray
-    velocity: np.ndarray
-    control_force: np.ndarray
-    energy: np.ndarray
-    active_count: np.ndarray
-    value: np.ndarray
-    multiplier: np.ndarray
-    active: np.ndarray
-
-    @staticmethod
-    def concatenate(blocks: list["Samples"]) -> "Samples":
-        return Samples(*(np.concatenate([getattr(b, f.name) for b in blocks]) for f in fields(Samples)))
-
-
-def _control(controller: AgentController, p: np.ndarray, t: float, x: np.ndarray, n: int):
-    r = evaluate_step(controller.step, x[:n], x[n:2 * n], t, p)
+def _control(law: Law, t: float, x: np.ndarray) -> StepResult:
+    n = law.n
+    r = evaluate_step(law.controller.step, x[:n], x[n:2 * n], t, law.p)
     if not (np.all(np.isfinite(r.qdd)) and np.all(np.isfinite(r.f_c))):
-        raise SimulationError(f"non-finite control at t = {t:.6g} s (state {x[:2 * n].tolist()})")
+        bad = int(np.flatnonzero(~(np.isfinite(r.qdd) & np.isfinite(r.f_c)))[0])
+        raise SimulationError(f"non-finite control at t = {t:.6g} s for {law.layout.coordinate_label(bad)}")
     return r
 
 
-def rk4(controller: AgentController, p: np.ndarray, q0, qd0, n_steps: int, h: float,
-        every: int = 1, t0: float = 0.0, block: int = BLOCK) -> Iterator[Samples]:
+def _check_state(law: Law, t: float, x: np.ndarray) -> None:
+    finite = np.isfinite(x[:2 * law.n])
+    if not finite.all():
+        bad = int(np.flatnonzero(~finite)[0]) % law.n
+        raise SimulationError(f"the state became non-finite at t = {t:.6g} s for {law.layout.coordinate_label(bad)}")
+
+
+def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
+        block: int = BLOCK) -> Iterator[Samples]:
     """Integrate n_steps of RK4 with step h from time t0, yielding a sample every `every` steps
-    (the start included) in blocks of `block` samples: computed only as far as the consumer reads."""
-    n = controller.system.n
-    x = np.concatenate([np.asarray(q0, float), np.asarray(qd0, float), [0.0]])
+    (the start included) in blocks of `block` samples: computed only as far as the consumer reads.
+
+    A sample's `regularized` says whether any evaluation of the law since the previous sample
+    (every RK4 stage, the sample's own evaluation included) regularized.
+    """
+    n = law.n
+    x = np.concatenate([law.q0, law.qd0, [0.0]])
+    regularized = False
 
     def deriv(t: float, x: np.ndarray) -> np.ndarray:
-        r = _control(controller, p, t, x, n)
+        nonlocal regularized
+        r = _control(law, t, x)
+        regularized |= r.regularized
         return np.concatenate([x[n:2 * n], r.qdd, [r.f_c @ x[n:2 * n]]])
 
     rows: list[tuple] = []
     for k in range(n_steps + 1):
         t = t0 + k * h
+        _check_state(law, t, x)
         if k % every == 0 or k == n_steps:
-            r = _control(controller, p, t, x, n)
-            rows.append((t, x[:n].copy(), x[n:2 * n].copy(), r.f_c, x[2 * n], int(r.active.sum()),
-                         r.g, r.lam, r.active))
+            r = _control(law, t, x)
+            rows.append((t, x[:n].copy(), x[n:2 * n].copy(), r.f_c, r.f, x[2 * n], int(r.active.sum()),
+                         regularized or r.regularized, r.g, r.lam, r.active))
+            regularized = False
             if len(rows) == block:
                 yield _block(rows)
                 rows = []
@@ -81,8 +81,9 @@ def rk4(controller: AgentController, p: np.ndarray, q0, qd0, n_steps: int, h: fl
 
 
 def _block(rows: list[tuple]) -> Samples:
-    t, q, qd, fc, e, count, g, lam, act = (np.array(c) for c in zip(*rows))
+    t, q, qd, fc, f, e, count, reg, g, lam, act = (np.array(c) for c in zip(*rows))
     k = len(rows)
-    return Samples(t, q.reshape(k, -1, 2), qd.reshape(k, -1, 2), fc.reshape(k, -1, 2), e,
-                   count.astype(np.int32), g.reshape(k, -1), lam.reshape(k, -1),
-                   act.reshape(k, -1).astype(np.uint8))
+    return Samples(time=t, q=q, qd=qd, control_force=fc, applied_force=f, energy=e,
+                   active_count=count.astype(np.int32), regularized=reg.astype(np.uint8),
+                   dropped_count=np.zeros(k, np.int32), value=g.reshape(k, -1), multiplier=lam.reshape(k, -1),
+                   active=act.reshape(k, -1).astype(np.uint8))

@@ -30,11 +30,14 @@ from gplc_sym.cli import main
 from gplc_sym.fmu import build_runner, products
 from gplc_sym.fmu import simulate as fmu_simulate
 from gplc_sym.formulations import build_controller
+from gplc_sym.fmu.variables import AGENTS
+from gplc_sym.laws import law_of
 from gplc_sym.results import Run, read_run
-from gplc_sym.run import python_samples, scenario_parameters
+from gplc_sym.run import samples_for
 from gplc_sym.formulations import NORM_BASED
 from gplc_sym.scenario import load_scenario
-from gplc_sym.simulate import Samples, SimulationError
+from gplc_sym.record import Samples
+from gplc_sym.simulate import SimulationError
 
 from conftest import FORMULATIONS, PAPER
 
@@ -163,8 +166,7 @@ def test_fmu_me_reaches_the_analytic_minimum_distance(gplc):
 # ---------------------------------------------------------------- co-simulation
 
 def closed_loop(scenario) -> Samples:
-    _, blocks = fmu_simulate.fmu_samples(scenario, "fmu-cs")
-    return _samples(blocks)
+    return _samples(samples_for(scenario, "fmu-cs")[1])
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
@@ -173,7 +175,7 @@ def test_cosimulation_stays_within_its_bound(formulation):
     co, closed = cosim.cosimulate(scenario, 0.005), closed_loop(scenario)
     np.testing.assert_allclose(co.time, closed.time, rtol=0, atol=1e-12)
     assert co.active_count.max() >= 1
-    deviation = np.linalg.norm(co.position - closed.position, axis=-1).max()
+    deviation = np.linalg.norm((co.q - closed.q).reshape(len(co), -1, 2), axis=-1).max()
     assert deviation < cosim.COSIM_BOUND_M
 
 
@@ -186,15 +188,15 @@ def test_cosimulation_is_the_law_of_the_measured_state_held_over_each_step(formu
     scenario = load_scenario(PAPER, formulation)
     co = cosim.cosimulate(scenario, h)
     controller = build_controller(formulation, 2)
-    p = scenario_parameters(controller, scenario)
-    q, v = co.position.reshape(len(co.time), -1), co.velocity.reshape(len(co.time), -1)
+    p = law_of(scenario).p
+    q, v = co.q, co.qd
     for k in range(len(co.time)):
         law = controller(q[k], v[k], co.time[k], p)
-        np.testing.assert_allclose(co.control_force[k].ravel(), law.f_c, rtol=1e-12, atol=1e-9)
+        np.testing.assert_allclose(co.control_force[k], law.f_c, rtol=1e-12, atol=1e-9)
         np.testing.assert_allclose(co.multiplier[k], law.lam, rtol=1e-12, atol=1e-9)
         assert co.active_count[k] == law.active.sum()
     mass = np.repeat([a.mass for a in scenario.agents], 2)
-    f = co.control_force.reshape(len(co.time), -1)[:-1]
+    f = co.control_force[:-1]
     a = f / mass
     np.testing.assert_allclose(q[1:], q[:-1] + h * v[:-1] + h * h / 2 * a, rtol=0, atol=1e-9)
     np.testing.assert_allclose(v[1:], v[:-1] + h * a, rtol=0, atol=1e-9)
@@ -213,13 +215,13 @@ def test_cosimulation_reports_a_failing_fmu_and_recovers():
     far = dataclasses.replace(scenario.agents[0], position=(-1e200, 0.0))  # finite, but |dp|^2 overflows
     with pytest.raises(SimulationError, match=r"norm_centralized_n2_controller.*failed at t = 0"):
         cosim.cosimulate(dataclasses.replace(scenario, agents=(far, *scenario.agents[1:])))
-    np.testing.assert_array_equal(cosim.cosimulate(scenario).position, before.position)
+    np.testing.assert_array_equal(cosim.cosimulate(scenario).q, before.q)
 
 
 # ---------------------------------------------------------------- the FMU files
 
 def paper_fmu(kind: str) -> Path:
-    return products.cached_fmu(PAPER_FORMULATION, 2, kind)
+    return products.cached_fmu(products.agent_law(PAPER_FORMULATION, 2), kind)
 
 
 @pytest.mark.parametrize("kind", ["cs", "me", "controller", "plant"])
@@ -238,15 +240,16 @@ def test_paper_case_fmus_pass_fmpy_validation_and_fmutool(kind):
 def runner_case(tmp_path_factory, gplc):
     """The paper-case CS binary unzipped, its GUID, value references, and fmpy's run of it."""
     scenario = load_scenario(PAPER)
-    path = products.cached_fmu(scenario.formulation, 2, "cs")
+    law = law_of(scenario)
+    path = products.cached_fmu(law, "cs")
     out = tmp_path_factory.mktemp("runner")
     with zipfile.ZipFile(path) as archive:
         archive.extractall(out / "fmu")
     description = fmpy.read_model_description(str(path))
     vr = {v.name: v.valueReference for v in description.modelVariables}
     library = out / "fmu" / "binaries" / "linux64" / f"{description.coSimulation.modelIdentifier}.so"
-    outputs = cosim.measurement_names(2) + ["energy"]
-    settings = [f"{vr[name]}={value!r}" for name, value in fmu_simulate.start_values(scenario, "cs").items()]
+    outputs = cosim.measurement_names(law) + ["energy"]
+    settings = [f"{vr[name]}={value!r}" for name, value in fmu_simulate.start_values(law, "cs", scenario.step).items()]
     command = [str(build_runner(out)), str(library), description.guid, str(scenario.n_steps), repr(scenario.step),
                ",".join(str(vr[name]) for name in outputs), *settings]
     return command, gplc(PAPER, "fmu-cs")
@@ -297,14 +300,14 @@ def _instance(path: Path, tmp: Path) -> tuple[FMU2Slave, dict[str, int]]:
 
 @pytest.fixture(scope="module")
 def closed_cs(tmp_path_factory):
-    fmu, vr = _instance(products.cached_fmu("norm-centralized", 2, "cs"), tmp_path_factory.mktemp("cs"))
+    fmu, vr = _instance(products.cached_fmu(products.agent_law("norm-centralized", 2), "cs"), tmp_path_factory.mktemp("cs"))
     yield fmu, vr
     fmu.freeInstance()
 
 
 @pytest.fixture(scope="module")
 def controller_fmu(tmp_path_factory):
-    fmu, vr = _instance(products.cached_fmu("norm-centralized", 2, "controller"), tmp_path_factory.mktemp("ctl"))
+    fmu, vr = _instance(products.cached_fmu(products.agent_law("norm-centralized", 2), "controller"), tmp_path_factory.mktemp("ctl"))
     yield fmu, vr
     fmu.freeInstance()
 
@@ -349,21 +352,22 @@ def test_closed_loop_fmu_reports_an_overflowing_state_and_recovers(closed_cs, ca
     fmu.setReal([vr["agent[0].x0"]], [1e200])  # finite, but |dp|^2 overflows
     fmu.enterInitializationMode()
     _fails(fmu.exitInitializationMode, capsys, "non-finite result at t=0")
-    _initialize(fmu, vr, fmu_simulate.start_values(scenario, "cs"))  # reset() brings it back
+    law = law_of(scenario)
+    _initialize(fmu, vr, fmu_simulate.start_values(law, "cs", scenario.step))  # reset() brings it back
     fmu.doStep(0.0, 1.0)
-    names = cosim.measurement_names(2) + ["energy"]
+    names = cosim.measurement_names(law) + ["energy"]
     reference = closed_loop(scenario)
     k = round(1.0 / scenario.output_interval)
-    expected = [*reference.position[k].ravel(), *reference.velocity[k].ravel(), reference.energy[k]]
+    expected = [*reference.q[k], *reference.qd[k], reference.energy[k]]
     np.testing.assert_allclose(fmu.getReal([vr[n] for n in names]), expected, rtol=0, atol=1e-12)
 
 
 def test_controller_fmu_never_reports_a_non_finite_output(controller_fmu, capsys):
     fmu, vr = controller_fmu
     scenario = load_scenario(PAPER, "norm-centralized")
-    law_values = cosim.controller_values(scenario)
-    inputs = [vr[n] for n in cosim.measurement_names(2)]
-    outputs = [vr[n] for n in cosim.force_names(2) + ["active_count"]]
+    law_values = fmu_simulate.start_values(law_of(scenario), "controller")
+    inputs = [vr[n] for n in cosim.measurement_names(law_of(scenario))]
+    outputs = [vr[n] for n in [AGENTS.control_force(i).name for i in range(4)] + ["active_count"]]
     _initialize(fmu, vr, law_values)
     _fails(lambda: fmu.setReal(inputs[:1], [math.nan]), capsys, "agent[0].x", "is not finite")
     _initialize(fmu, vr, law_values)
@@ -374,7 +378,7 @@ def test_controller_fmu_never_reports_a_non_finite_output(controller_fmu, capsys
     state = np.array([-5.0, 0.0, 5.0, 0.0, 10.0, 0.0, -10.0, 0.0])
     fmu.setReal(inputs, list(state))
     controller = build_controller("norm-centralized", 2)
-    law = controller(state[:4], state[4:], 0.0, scenario_parameters(controller, scenario))
+    law = controller(state[:4], state[4:], 0.0, law_of(scenario).p)
     np.testing.assert_allclose(fmu.getReal(outputs), [*law.f_c, law.active.sum()], rtol=1e-12, atol=1e-9)
     assert law.active.sum() == 1
 
@@ -384,19 +388,19 @@ def test_controller_fmu_never_reports_a_non_finite_output(controller_fmu, capsys
 def test_repeated_runs_reuse_one_extracted_fmu():
     base = load_scenario(PAPER, "norm-centralized")
     other = load_scenario(PAPER, "norm-centralized", ["omega=3.0", "mass=12.0", "zeta=0.8"])
-    run = lambda scenario: _samples(fmu_simulate.fmu_samples(scenario, "fmu-cs")[1])
+    run = lambda scenario: _samples(samples_for(scenario, "fmu-cs")[1])
     first = run(base)
     loaded = dict(fmu_simulate._LOADED)
     second, third = run(other), run(base)
     assert fmu_simulate._LOADED.keys() == loaded.keys()
     assert all(fmu_simulate._LOADED[path] is entry for path, entry in loaded.items())
     assert len({entry.unzipdir for entry in loaded.values()}) == len(loaded)
-    assert products.cached_fmu("norm-centralized", 2, "cs") in loaded
-    np.testing.assert_array_equal(third.position, first.position)  # reset() leaves nothing behind
-    reference = _samples(python_samples(other)[1])
-    np.testing.assert_allclose(second.position, reference.position, rtol=0, atol=SAME)
+    assert products.cached_fmu(law_of(base), "cs") in loaded
+    np.testing.assert_array_equal(third.q, first.q)  # reset() leaves nothing behind
+    reference = _samples(samples_for(other, "python")[1])
+    np.testing.assert_allclose(second.q, reference.q, rtol=0, atol=SAME)
     np.testing.assert_allclose(second.energy, reference.energy, rtol=0, atol=SAME)
-    assert np.abs(second.position - first.position).max() > 0.1
+    assert np.abs(second.q - first.q).max() > 0.1
 
 
 ONE_AGENT = """

@@ -1,10 +1,10 @@
-"""Which FMU a scenario needs, where it lives, and building it once.
+"""Which FMU a law needs, where it lives, and building it once.
 
-An FMU depends only on (formulation, number of agents, kind): masses, buffers, omega, zeta and
-the initial state are parameters, so one build serves every scenario of that shape, and a
-parameter sweep never rebuilds. `gplc simulate --backend fmu-*` keeps its FMUs in a cache
-folder keyed by a hash of the model; `gplc build` writes one wherever the user asks, with the
-scenario's values as the FMU's defaults.
+An FMU depends only on the structure of a law (the formulation and number of agents, or the
+System): parameter values and the initial state are FMU parameters, so one build serves every
+scenario of that shape, and a parameter sweep never rebuilds. `gplc simulate --backend fmu-*`
+keeps its FMUs in a cache folder keyed by a hash of every file they are made of; `gplc build`
+writes one wherever the user asks, with the scenario's values as the FMU's defaults.
 """
 
 from __future__ import annotations
@@ -18,14 +18,11 @@ from pathlib import Path
 import casadi as ca
 
 from .. import __version__
-from ..formulations import build_controller, system_name
-from ..kkt import Controller
-from ..run import initial_state, scenario_parameters
-from ..scenario import Scenario
-from . import models
-from .contract import ModelInfo
 from ..codegen import generate_bundle
 from ..formulations import NAMES as FORMULATIONS
+from ..laws import Law, agent_controller, controller_law, law_of, neutral
+from . import models
+from .contract import ModelInfo
 from .package import FMI_HEADERS, build_fmu, compile_flags, fmu_files
 
 KINDS = ("cs", "me", "controller", "plant")
@@ -38,27 +35,22 @@ def cache_dir() -> Path:
     return Path(base) / "gplc-sym" / "fmus"
 
 
-def model_for(formulation: str, n_agents: int, kind: str, scenario: Scenario | None = None
-              ) -> tuple[ModelInfo, list[ca.Function]]:
-    """The model of `kind`, with the scenario's values as defaults when one is given.
+def identifier(law: Law, kind: str) -> str:
+    """gplc_<system>_<kind>, e.g. gplc_component_centralized_n2_cs or gplc_pendulum_plant."""
+    return f"gplc_{law.controller.system.name}_{kind}"
 
-    A plant is the same double integrators under every formulation, so it ignores `formulation`.
-    """
+
+def model_for(law: Law, kind: str) -> tuple[ModelInfo, list[ca.Function]]:
+    """The model of `kind` of a law; its parameter and initial-state defaults are the law's."""
     if kind not in KINDS:
         raise ValueError(f"unknown FMU kind {kind!r}; expected one of {KINDS}")
-    q0, qd0 = initial_state(scenario) if scenario is not None else (None, None)
+    ident = identifier(law, kind)
     if kind == "plant":
-        masses = [a.mass for a in scenario.agents] if scenario is not None else None
-        info, fn = models.plant(n_agents, f"gplc_plant_n{n_agents}", GENERATOR, masses, q0, qd0)
+        info, fn = models.plant(law, ident, GENERATOR)
+    elif kind == "controller":
+        info, fn = models.controller_only(law, ident, GENERATOR)
     else:
-        name = system_name(formulation, n_agents)
-        identifier = f"gplc_{name}_{kind}"
-        controller = build_controller(formulation, n_agents, name)
-        p = scenario_parameters(controller, scenario) if scenario is not None else None
-        if kind == "controller":
-            info, fn = models.controller_only(controller, identifier, GENERATOR, p)
-        else:
-            info, fn = models.closed_loop(controller, kind, identifier, GENERATOR, p, q0, qd0)
+        info, fn = models.closed_loop(law, kind, ident, GENERATOR)
     return _stamped(info, fn), [fn]
 
 
@@ -84,23 +76,35 @@ def cached_build(info: ModelInfo, functions: list[ca.Function], step: float = 0.
     return path
 
 
-def cached_fmu(formulation: str, n_agents: int, kind: str, step: float = 0.005) -> Path:
-    """The FMU for simulation, built on first use and reused after (a plant ignores `formulation`)."""
-    return _cached_fmu(formulation, n_agents, kind, step, str(cache_dir()))
+def cached_fmu(law: Law, kind: str, step: float = 0.005) -> Path:
+    """The FMU a run of `law` uses, built on first use and reused after.
+
+    It is built from the neutral law (defaults, zero initial state): values are set per run.
+    Agent laws are memoized per (formulation, N, kind) and process, so a sweep does not even
+    regenerate C to find its FMU.
+    """
+    if law.is_agents:
+        return _cached_agent_fmu(law.formulation, law.layout.n_agents, kind, step, str(cache_dir()))
+    return cached_build(*model_for(neutral(law), kind), step=step)
 
 
 @lru_cache(maxsize=None)
-def _cached_fmu(formulation: str, n_agents: int, kind: str, step: float, directory: str) -> Path:
-    return cached_build(*model_for(formulation, n_agents, kind), step=step)
+def _cached_agent_fmu(formulation: str, n_agents: int, kind: str, step: float, directory: str) -> Path:
+    return cached_build(*model_for(agent_law(formulation, n_agents), kind), step=step)
+
+
+def agent_law(formulation: str, n_agents: int) -> Law:
+    """The neutral law of N agents of a formulation (the paper's defaults)."""
+    return controller_law(agent_controller(formulation, n_agents))
 
 
 class FMUExistsError(FileExistsError):
     """The FMU to build is already there and the user did not ask to replace it."""
 
 
-def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path, force: bool = False) -> Path:
+def build_for_scenario(scenario, kind: str, out_dir: Path, force: bool = False) -> Path:
     """`gplc build`: the FMU of `kind` for the scenario, its values as defaults, in out_dir."""
-    info, functions = model_for(scenario.formulation, scenario.n_agents, kind, scenario)
+    info, functions = model_for(law_of(scenario), kind)
     out = Path(out_dir) / f"{info.identifier}.fmu"
     if out.exists() and not force:
         raise FMUExistsError(f"{out}: exists; pass --force to overwrite it")
@@ -110,21 +114,21 @@ def build_for_scenario(scenario: Scenario, kind: str, out_dir: Path, force: bool
 
 GENERATED = Path(__file__).resolve().parents[2] / "generated"
 """The repository's folder of emitted code (a checkout's, not an installed package's)."""
-HAND_WRITTEN = frozenset({"fmi2.c", "model.h", "build.sh", *FMI_HEADERS})
+HAND_WRITTEN = frozenset({"build.sh", *FMI_HEADERS, *(p.name for p in Path(__file__).parent.glob("*.[ch]"))})
 """FMU sources that are not emitted per system: they live in gplc_sym/fmu/ or come from fmpy."""
 
 
 def generated_files(formulation: str, n_agents: int) -> dict[str, str]:
     """What the toolchain emits for one multi-agent system, by path under generated/<system>/:
     the KKT step as C, and the generated files of its closed-loop co-simulation FMU."""
-    name = system_name(formulation, n_agents)
-    controller = build_controller(formulation, n_agents, name)
+    law = agent_law(formulation, n_agents)
+    controller, name = law.controller, law.controller.system.name
     digest = hashlib.sha256(controller.step.serialize().encode()).hexdigest()
     banner = (f"{name}_kkt_step: the GPLC KKT step of {n_agents} agents, {formulation}\n"
               f"{GENERATOR}; system sha256 {digest}\n"
-              f"(q, qd, t, p) -> (qdd, lam, f_c, active, regularized, g)")
+              f"(q, qd, t, p) -> (qdd, lam, f_c, active, regularized, g, f)")
     files = generate_bundle([controller.step], f"{name}_kkt_step", banner)
-    info, functions = model_for(formulation, n_agents, "cs")
+    info, functions = model_for(law, "cs")
     for path, text in fmu_files(info, functions).items():
         base = path.rsplit("/", 1)[-1]
         if base not in HAND_WRITTEN:
@@ -154,8 +158,7 @@ if __name__ == "__main__":
         print(path)
 
 
-def build_controller_fmu(controller: Controller, out: Path) -> Path:
-    """A controller-only FMU of any System's law (models.system_controller), built to `out`."""
-    identifier = f"gplc_{controller.system.name}_controller"
-    info, fn = models.system_controller(controller, identifier, GENERATOR)
-    return build_fmu(_stamped(info, fn), [fn], Path(out))
+def build_controller_fmu(controller, out: Path) -> Path:
+    """A controller-only FMU of any law built with the Python API (a Controller of a System)."""
+    info, functions = model_for(controller_law(controller), "controller")
+    return build_fmu(info, functions, Path(out))

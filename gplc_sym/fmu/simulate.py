@@ -1,31 +1,58 @@
-"""fmpy runs of the closed-loop FMUs into the result format (backends `fmu-cs`, `fmu-me`).
+"""fmpy runs of the closed-loop FMUs into the run record (backends `fmu-cs`, `fmu-me`).
 
 An FMU is extracted and instantiated once per process and reset between runs (a sweep sets
 parameters per run, never rebuilds): instantiating per run costs more than the run itself, and
-a fresh logger callback per instance is what crashes fmpy (DESIGN pitfalls).
+a fresh logger callback per instance is what crashes fmpy (DESIGN pitfalls), so every instance
+shares one process-wide logger that keeps the FMU's error messages for the SimulationError.
+
+Samples stream: fmpy runs in a worker thread and hands its recorded rows over in blocks as it
+goes, so a long run is written as it is computed and an interrupted one keeps what it did.
 """
 
 from __future__ import annotations
 
 import atexit
+import queue
 import shutil
+import threading
+from collections import deque
 from dataclasses import dataclass
-from functools import lru_cache
 from pathlib import Path
 from typing import Iterator
 
 import fmpy
 import numpy as np
 
-from ..formulations import build_controller
-from ..scenario import Scenario
-from ..simulate import Samples, SimulationError
+from ..laws import Law
+from ..record import Samples
+from ..simulate import SimulationError
 from .contract import STEP_NAME
-from .products import cached_fmu
+from .variables import ENERGY, law_output_names, naming
 
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
 ME_MAX_STEP = 1e-3
+BLOCK = 256
+"""Rows per block handed from the fmpy thread to the writer."""
+
+
+class FMUError(SimulationError):
+    """An FMU refused a value or failed inside a run; the message carries the FMU's own log."""
+
+
+_MESSAGES: deque[str] = deque(maxlen=8)
+
+
+def _log(component, instance, status, category, message) -> None:
+    """The one logger of every instance: keep the FMU's messages for the error we raise."""
+    _MESSAGES.append(message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message))
+
+
+def fmu_messages() -> str:
+    """The FMU messages logged since the last call, joined (and forgotten)."""
+    text = "; ".join(_MESSAGES)
+    _MESSAGES.clear()
+    return text
 
 
 @dataclass
@@ -44,6 +71,7 @@ class LoadedFMU:
         if self.used:
             self.instance.reset()
         self.used = True
+        _MESSAGES.clear()
         return self.instance
 
 
@@ -58,72 +86,108 @@ def load(path: Path, kind: str) -> LoadedFMU:
         atexit.register(shutil.rmtree, unzipdir, ignore_errors=True)
         md = fmpy.read_model_description(unzipdir)
         fmi_type = "ModelExchange" if kind == "me" else "CoSimulation"
-        instance = fmpy.instantiate_fmu(unzipdir, md, fmi_type=fmi_type)
+        instance = fmpy.instantiate_fmu(unzipdir, md, fmi_type=fmi_type, logger=_log)
         _LOADED[path] = LoadedFMU(path, unzipdir, md, instance, kind)
     return _LOADED[path]
 
 
-def start_values(scenario: Scenario, kind: str) -> dict[str, float]:
-    """The scenario as FMU parameters (names as models.py declares them)."""
-    values: dict[str, float] = {}
-    for i, a in enumerate(scenario.agents):
-        values[f"agent[{i}].mass"] = a.mass
-        values[f"agent[{i}].buffer_x"], values[f"agent[{i}].buffer_y"] = a.buffer
-        values[f"agent[{i}].x0"], values[f"agent[{i}].y0"] = a.position
-        values[f"agent[{i}].vx0"], values[f"agent[{i}].vy0"] = a.velocity
-    values["omega"], values["zeta"] = scenario.omega, scenario.zeta
-    if kind == "cs":
-        values[STEP_NAME] = scenario.step
+def start_values(law: Law, kind: str, step: float | None = None) -> dict[str, float]:
+    """A run's values for the FMU's parameters: the law's, the initial state, the RK4 substep."""
+    names = naming(law.is_agents)
+    values = {v.name: v.start for v in names.parameters(law.controller.system.parameter_slices(), law.p)}
+    if kind != "controller":
+        values.update({v.name: v.start for v in names.initial_state(law.q0, law.qd0)})
+    if kind == "cs" and step is not None:
+        values[STEP_NAME] = step
     return values
 
 
-def output_names(n_agents: int, n_rows: int) -> list[str]:
-    agent = [f"agent[{i}].{v}" for v in ("x", "y", "vx", "vy", "fx", "fy") for i in range(n_agents)]
-    rows = [f"constraint[{k}].{what}" for what in ("lambda", "value", "active") for k in range(n_rows)]
-    return agent + ["energy", "active_count"] + rows
+def output_names(law: Law) -> list[str]:
+    """What a closed-loop run records: the states, the forces, then the law's outputs."""
+    names = naming(law.is_agents)
+    return [v.name for v in names.states(law.n) + names.forces(law.n)] + law_output_names(len(law.names))
 
 
-def simulate_loaded(loaded: LoadedFMU, scenario: Scenario, n_rows: int) -> np.ndarray:
-    """One fmpy run of the loaded FMU with the scenario's parameters; the structured result."""
+def to_samples(rows: np.ndarray, law: Law) -> Samples:
+    """Recorded rows (columns: time, then output_names(law)) as one Samples block."""
+    rows = np.asarray(rows, float).reshape(-1, 1 + len(output_names(law)))
+    n, m, k = law.n, len(law.names), len(rows)
+    cols = iter(np.split(rows[:, 1:], np.cumsum([n, n, 1, n, n, 1, 1, m, m]), axis=1))
+    q, qd, energy, f_c, f, count, reg, lam, g, active = (next(cols) for _ in range(10))
+    return Samples(time=rows[:, 0], q=q, qd=qd, control_force=f_c, applied_force=f, energy=energy[:, 0],
+                   active_count=count[:, 0].round().astype(np.int32), regularized=(reg[:, 0] > 0.5).astype(np.uint8),
+                   dropped_count=np.zeros(k, np.int32), value=g, multiplier=lam, active=(active > 0.5).astype(np.uint8))
+
+
+def fmu_samples(law: Law, scenario, kind: str, path: Path) -> Iterator[Samples]:
+    """The sample blocks of an fmpy run of the closed-loop FMU at `path` (kind "cs" or "me")."""
+    loaded = load(path, kind)
     kwargs = dict(stop_time=scenario.duration, output_interval=scenario.output_interval,
-                  start_values=start_values(scenario, loaded.kind), output=output_names(scenario.n_agents, n_rows),
+                  start_values=start_values(law, kind, scenario.step), output=output_names(law),
                   model_description=loaded.model_description, fmu_instance=loaded.fresh())
-    if loaded.kind == "me":
+    if kind == "me":
         kwargs.update(solver="CVode", relative_tolerance=ME_TOLERANCE, step_size=ME_MAX_STEP, record_events=False)
+    for rows in _streamed(loaded, kwargs):
+        block = to_samples(rows, law)
+        _check_finite(block, law, loaded)
+        yield block
+
+
+def _streamed(loaded: LoadedFMU, kwargs: dict) -> Iterator[list]:
+    """fmpy.simulate_fmu in a worker thread, its recorded rows handed over in blocks.
+
+    Leaving the iterator early (an error downstream, an interrupt) stops the simulation at its
+    next step and joins the thread.
+    """
+    blocks: queue.Queue = queue.Queue(maxsize=4)
+    stop = threading.Event()
+
+    def step_finished(time, recorder) -> bool:
+        if len(recorder.rows) >= BLOCK:
+            taken = recorder.rows[:]
+            del recorder.rows[:len(taken)]
+            blocks.put(("rows", taken))
+        return not stop.is_set()
+
+    def work() -> None:
+        try:
+            rest = fmpy.simulate_fmu(loaded.unzipdir, step_finished=step_finished, **kwargs)
+            blocks.put(("rows", [tuple(r) for r in rest]))
+            blocks.put(("done", None))
+        except Exception as exc:  # fmpy raises FMICallException and plain Exception
+            blocks.put(("error", exc))
+
+    thread = threading.Thread(target=work, name=f"fmpy {loaded.path.name}", daemon=True)
+    thread.start()
     try:
-        return fmpy.simulate_fmu(loaded.unzipdir, **kwargs)
-    except Exception as exc:  # fmpy raises FMICallException and plain Exception
-        raise SimulationError(f"{loaded.path.name}: {exc}") from exc
+        while True:
+            try:
+                what, item = blocks.get(timeout=0.2)  # a timeout keeps the main thread interruptible
+            except queue.Empty:
+                continue
+            if what == "done":
+                return
+            if what == "error":
+                detail = fmu_messages()
+                raise FMUError(f"{loaded.path.name}: {item}" + (f" ({detail})" if detail else "")) from item
+            if item:
+                yield item
+    finally:
+        stop.set()
+        while thread.is_alive():  # drain so a blocked put cannot keep the thread waiting
+            try:
+                blocks.get(timeout=0.05)
+            except queue.Empty:
+                pass
+        thread.join()
 
 
-def to_samples(result: np.ndarray, n_agents: int, n_rows: int) -> Samples:
-    """The fmpy result (structured array, OUTPUT_NAMES columns) as one Samples block."""
-    col = lambda name: np.asarray(result[name], float)
-    stack = lambda a, b: np.stack([np.stack([col(f"agent[{i}].{a}"), col(f"agent[{i}].{b}")], -1)
-                                   for i in range(n_agents)], 1)
-    rows = lambda what: (np.stack([col(f"constraint[{k}].{what}") for k in range(n_rows)], 1)
-                         if n_rows else np.zeros((len(result), 0)))
-    return Samples(col("time"), stack("x", "y"), stack("vx", "vy"), stack("fx", "fy"), col("energy"),
-                   col("active_count").round().astype(np.int32), rows("value"), rows("lambda"),
-                   (rows("active") > 0.5).astype(np.uint8))
-
-
-def fmu_samples(scenario: Scenario, backend: str) -> tuple[list[str], Iterator[Samples]]:
-    """Row names and the (single) sample block of an FMU run of `scenario`."""
-    kind = {"fmu-cs": "cs", "fmu-me": "me"}[backend]
-    names = row_names(scenario.formulation, scenario.n_agents)
-    loaded = load(cached_fmu(scenario.formulation, scenario.n_agents, kind), kind)
-    result = simulate_loaded(loaded, scenario, len(names))
-    _check_finite(result, loaded)
-    return names, iter([to_samples(result, scenario.n_agents, len(names))])
-
-
-@lru_cache(maxsize=None)
-def row_names(formulation: str, n_agents: int) -> list[str]:
-    return build_controller(formulation, n_agents).names
-
-
-def _check_finite(result: np.ndarray, loaded: LoadedFMU) -> None:
-    for name in result.dtype.names:
-        if not np.all(np.isfinite(result[name])):
-            raise SimulationError(f"{loaded.path.name}: non-finite {name} in the result")
+def _check_finite(block: Samples, law: Law, loaded: LoadedFMU) -> None:
+    state = np.hstack([block.q, block.qd])
+    bad = ~np.isfinite(state)
+    if bad.any():
+        k, i = np.argwhere(bad)[0]
+        raise FMUError(f"{loaded.path.name}: the state became non-finite at t = {block.time[k]:.6g} s "
+                       f"for {law.layout.coordinate_label(int(i) % law.n)}")
+    if not (np.isfinite(block.control_force).all() and np.isfinite(block.energy).all()):
+        raise FMUError(f"{loaded.path.name}: non-finite control force or energy in the result")
