@@ -10,13 +10,34 @@ distance D; component-based rows have g' = v and violation d - D along the appro
 from __future__ import annotations
 
 import math
+import sys
+from collections.abc import Sequence
 from dataclasses import asdict, dataclass
 
 from .formulations import NORM_BASED
 
+LARGE_ZETA = 1e150
+"""Above it zeta**2 nears overflow, and sqrt(zeta^2 - 1) = zeta to double precision: F = 1 / (2 zeta)."""
+
+
+class SelectionInputError(ValueError):
+    """Inputs of :func:`select` without a usable answer; ``inputs`` names the ones to blame.
+
+    The names are select's parameter names (``zeta``, ``speed``, ``buffer``, ``min_distance``),
+    so a command line can map them to its own option names.
+    """
+
+    def __init__(self, message: str, inputs: Sequence[str]):
+        super().__init__(message)
+        self.inputs = tuple(inputs)
+
 
 def overshoot_factor(zeta: float) -> float:
-    """F(zeta) of eq. 25-26: the peak of the unit-rate oscillator response times omega."""
+    """F(zeta) of eq. 25-26: the peak of the unit-rate oscillator response times omega.
+
+    Defined for every zeta > 0; for a huge zeta it underflows towards 0 (a subnormal or 0.0),
+    which :func:`select` reports as unusable.
+    """
     if zeta <= 0:
         raise ValueError(f"zeta must be > 0, got {zeta}")
     if zeta < 1:
@@ -24,6 +45,8 @@ def overshoot_factor(zeta: float) -> float:
         return math.exp(-zeta / s * math.atan(s / zeta))
     if zeta == 1:
         return math.exp(-1)
+    if zeta > LARGE_ZETA:
+        return 0.5 / zeta
     s = math.sqrt(zeta ** 2 - 1)
     return math.exp(-zeta / s * math.log(zeta + s))
 
@@ -36,7 +59,7 @@ def g_max(g_dot_onset: float, omega: float, zeta: float, c: float = 0.0) -> floa
 def _rate_and_violation(formulation: str, speed: float, buffer: float, distance: float) -> tuple[float, float]:
     v, d = 2 * speed, 2 * buffer
     if formulation in NORM_BASED:
-        return 2 * d * v, d ** 2 - distance ** 2
+        return 2 * d * v, d * d - distance * distance  # products: inf on overflow, where ** raises
     return v, d - distance
 
 
@@ -78,13 +101,34 @@ class Selection:
 
 def select(formulation: str, zeta: float, speed: float = 10.0, buffer: float = 6.0,
            min_distance: float | None = None) -> Selection:
-    """omega_crit (D = 0) and omega_min (D = min_distance, default r) for a head-on pair."""
+    """omega_crit (D = 0) and omega_min (D = min_distance, default r) for a head-on pair.
+
+    Raises :class:`SelectionInputError` for inputs out of range and for inputs whose answer
+    (or a quantity on the way to it) is not a finite, normal double: 1e308 is a float, but an
+    omega computed from it would be inf or 0 and mean nothing.
+    """
     for name, value in (("zeta", zeta), ("speed", speed), ("buffer", buffer)):
         if not (math.isfinite(value) and value > 0):
-            raise ValueError(f"{name} must be a finite number > 0, got {value}")
+            raise SelectionInputError(f"{name} must be a finite number > 0, got {value}", (name,))
     distance = buffer if min_distance is None else min_distance
     if not (math.isfinite(distance) and 0 <= distance < 2 * buffer):
-        raise ValueError(f"min-distance must be in [0, {2 * buffer}) (twice the buffer), got {distance}")
-    return Selection(formulation, zeta, speed, buffer, distance, overshoot_factor(zeta),
-                     omega_for_distance(formulation, zeta, speed, buffer, 0.0),
-                     omega_for_distance(formulation, zeta, speed, buffer, distance))
+        raise SelectionInputError(f"min-distance must be in [0, {2 * buffer:g}) (twice the buffer), got {distance}",
+                                  ("min_distance",))
+    factor = _usable(overshoot_factor(zeta), "F(zeta)", ("zeta",))
+    geometry = ("speed", "buffer") if formulation in NORM_BASED else ("speed",)
+    everything = ("zeta", "speed", "buffer") + (() if min_distance is None else ("min_distance",))
+    omegas = []
+    for target in (0.0, distance):
+        rate, violation = _rate_and_violation(formulation, speed, buffer, target)
+        _usable(rate, "the onset rate g'(t_o)", geometry)
+        _usable(violation, "the allowed violation", ("buffer",) if min_distance is None else ("buffer", "min_distance"))
+        omegas.append(_usable(rate * factor / violation, "omega", everything))
+    return Selection(formulation, zeta, speed, buffer, distance, factor, *omegas)
+
+
+def _usable(value: float, what: str, inputs: Sequence[str]) -> float:
+    """``value`` if it is finite and a normal double > 0, else the inputs that made it are to blame."""
+    if not (math.isfinite(value) and value >= sys.float_info.min):
+        raise SelectionInputError(f"{what} = {value:.6g} is not a finite positive double "
+                                  f"(out of the range of the computation)", inputs)
+    return value

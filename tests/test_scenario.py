@@ -451,3 +451,87 @@ def test_scenario_is_frozen():
 
 def test_scenario_error_is_a_value_error():
     assert issubclass(ScenarioError, ValueError)
+
+
+# -- the name is a plain file name; the run length is bounded (SPEC 4) ----------------------
+
+@pytest.mark.parametrize("name, words", [
+    ("a/b", ("'/'",)),
+    ("..\\up", ("without",)),
+    ("nul\x00byte", ("control",)),
+    ("tab\there", ("control",)),
+    ("new\nline", ("control",)),
+    ("del\x7f", ("control",)),
+    ("sep\u2028arator", ("control",)),
+    (".", ("'.'",)),
+    ("..", ("'.'",)),
+    (".hidden", ("'.'",)),
+    (" padded", ("white space",)),
+    ("padded ", ("white space",)),
+    ("", ("non-empty",)),
+    ("   ", ("non-empty",)),
+])
+def test_name_must_be_a_plain_file_name(tmp_path, name, words):
+    text = BASE.replace('formulation = "component-centralized"\n',
+                        f'formulation = "component-centralized"\nname = {tomli_w_string(name)}\n')
+    assert_error(tmp_path, text, "name", *words)
+
+
+def tomli_w_string(text: str) -> str:
+    """A TOML basic string of ``text``, control characters escaped."""
+    import tomli_w
+    return tomli_w.dumps({"v": text}).partition(" = ")[2].strip()
+
+
+@pytest.mark.parametrize("name", ["headon", "crossing-6", "run 2", "émile", "a.b", "x" * 195, "é" * 97])
+def test_ordinary_names_are_accepted(tmp_path, name):
+    scenario = load_scenario(write(tmp_path, BASE), overrides=[f"name={name}"])
+    assert scenario.name == name
+
+
+def test_name_length_leaves_room_for_the_longest_output_file_name(tmp_path):
+    """195 bytes + _component-decentralized_ + a 16-byte backend + .h5 + 16 bytes for the
+    writer's temporary file = 255: one byte more is refused, whatever the formulation."""
+    from gplc_sym.scenario import output_file_name
+    path = write(tmp_path, BASE)
+    longest = load_scenario(path, overrides=["name=" + "x" * 195], formulation=3)
+    assert len(output_file_name(longest.name, longest.formulation, "b" * 16)) + 16 == 255
+    message = error_of(path, overrides=["name=" + "x" * 196], formulation=1)
+    assert "name" in message and "too long" in message and "196 bytes" in message and "at most 195" in message
+    assert "é" * 98 not in error_of(path, overrides=["name=" + "é" * 98])  # long values are shortened
+
+
+def test_name_from_a_hidden_file_stem_is_refused(tmp_path):
+    path = write(tmp_path, BASE, ".case.toml")
+    assert "name" in error_of(path)
+    assert load_scenario(path, overrides=["name=visible"]).name == "visible"
+
+
+def test_output_file_name():
+    from gplc_sym.scenario import output_file_name
+    assert output_file_name("headon", "norm-centralized", "fmu-cs") == "headon_norm-centralized_fmu-cs.h5"
+    assert output_file_name("pend", "system:pendulum", "python") == "pend_system-pendulum_python.h5"
+
+
+@pytest.mark.parametrize("overrides, key", [
+    (["duration=1e308", "step=1e-300"], "duration"),
+    (["duration=5000001", "step=0.005"], "duration"),
+    (["duration=1e9", "step=0.5", "output_interval=0.5"], "duration"),
+    (["step=1e-300", "duration=1e-290"], "duration"),
+])
+def test_too_many_steps(tmp_path, overrides, key):
+    message = assert_error(tmp_path, BASE, key, "at most 1e+09", overrides=overrides)
+    assert "--set" in message
+
+
+def test_exactly_a_billion_steps_is_accepted(tmp_path):
+    scenario = load_scenario(write(tmp_path, BASE), overrides=["duration=1e9", "step=1"])
+    assert scenario.n_steps == 10 ** 9
+
+
+def test_output_interval_longer_than_duration(tmp_path):
+    assert_error(tmp_path, BASE, "output_interval", "at most duration", overrides=["output_interval=1e308"])
+
+
+def test_integer_too_large_for_a_float(tmp_path):
+    assert_error(tmp_path, edited("duration = 4.0", "duration = " + "9" * 400), "duration", "finite")
