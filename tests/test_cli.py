@@ -1,11 +1,13 @@
 """Bad input at the command line: exit status 2, a message naming the key, no result file."""
 
+import io
 import subprocess
 import sys
 
 import pytest
 
 from gplc_sym.cli import main
+from gplc_sym.progress import progress
 
 from conftest import PAPER
 
@@ -282,3 +284,95 @@ def test_plot_of_a_missing_or_foreign_file_is_bad_input(tmp_path, capsys, conten
     assert main(["plot", str(run), "--out", str(tmp_path / "f.png")]) == 2
     assert "run.h5" in capsys.readouterr().err
     assert not (tmp_path / "f.png").exists()
+
+
+# -- progress: a bar on a terminal, plain lines elsewhere ----------------------------------
+
+class Clock:
+    """A clock the test moves by hand."""
+
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+class Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_lines_when_not_a_terminal():
+    stream, clock = io.StringIO(), Clock()
+    with progress(4.0, "headon (python)", "s", stream=stream, interval=5.0, clock=clock) as p:
+        for k in range(1, 9):
+            clock.now += 2.0
+            p.set(0.5 * k)
+    lines = stream.getvalue().splitlines()
+    assert lines[0] == "headon (python): started, 0/4 s"
+    assert lines[1] == "headon (python): 1.5/4 s (38%), 6.0 s elapsed, ETA 10 s"  # after 5 s, not before
+    assert lines[-1] == "headon (python): done, 4/4 s in 16 s"
+    assert len(lines) == 4  # start, one line per 5 s (at 6 and 12 s), end
+    assert "\r" not in stream.getvalue() and "\x1b" not in stream.getvalue()
+
+
+def test_progress_counts_increments_and_says_when_stopped():
+    stream, clock = io.StringIO(), Clock()
+    with pytest.raises(RuntimeError):
+        with progress(310, "sweep", "runs", stream=stream, interval=0.0, clock=clock) as p:
+            clock.now += 90
+            p.update()
+            p.update(30)
+            raise RuntimeError
+    lines = stream.getvalue().splitlines()
+    assert lines[1] == "sweep: 1/310 runs (0%), 1 min 30 s elapsed, ETA 7 h 43 min"
+    assert lines[-1] == "sweep: stopped at 31/310 runs after 1 min 30 s"
+
+
+def test_progress_of_an_indeterminate_phase():
+    stream, clock = io.StringIO(), Clock()
+    with progress(None, "building FMU gplc_x_cs", stream=stream, clock=clock):
+        clock.now += 1.25
+    assert stream.getvalue() == "building FMU gplc_x_cs: started\nbuilding FMU gplc_x_cs: done in 1.2 s\n"
+
+
+def test_progress_goes_to_stderr_by_default(capsys):
+    with progress(3, "work", "items", interval=0.0) as p:
+        p.update(3)
+    captured = capsys.readouterr()
+    assert captured.out == "" and "work: done, 3/3 items" in captured.err
+    assert "\r" not in captured.err and "\x1b" not in captured.err
+
+
+def test_progress_disabled_says_nothing(capsys):
+    with progress(3, "work", enabled=False) as p:
+        p.update(3)
+        p.set(1)
+    assert capsys.readouterr().err == ""
+
+
+@pytest.mark.parametrize("total, unit", [(4.0, "s"), (None, ""), (None, "blocks")])
+def test_progress_bar_on_a_terminal(total, unit):
+    stream = Terminal()
+    with progress(total, "headon (fmu-cs)", unit, stream=stream) as p:
+        p.update(2.0)
+    text = stream.getvalue()
+    assert "headon (fmu-cs)" in text and "\r" in text  # drawn in place
+    assert text.endswith("\r") and text.split("\r")[-2].strip() == ""  # and cleared at the end
+
+
+def test_progress_close_twice_is_harmless():
+    stream = io.StringIO()
+    p = progress(1, "once", stream=stream)
+    p.close()
+    p.close()
+    assert stream.getvalue().count("done") == 1
+
+
+@pytest.mark.xfail(reason="until run.py reports through gplc_sym.progress (it uses tqdm directly)", strict=False)
+def test_simulate_progress_in_a_log_has_no_control_characters(tmp_path, capsys):
+    assert main(["simulate", str(PAPER), "--out", str(tmp_path / "r.h5"), "--set", "duration=0.5"]) == 0
+    err = capsys.readouterr().err
+    assert "headon" in err and "done" in err
+    assert "\r" not in err and "\x1b" not in err
