@@ -145,8 +145,13 @@ def runs_figure(runs: Sequence[Run], out: Path) -> Path:
     """`gplc plot`: trajectories, energy and control forces of any runs, labelled from the files.
 
     Colour tells the run here (the runs need not be one per formulation), robot 2 is drawn
-    thinner; the legend says which file is which.
+    thinner; the legend says which file is which. System runs get `system_figure`.
     """
+    kinds = {run.layout.is_agents for run in runs}
+    if kinds == {False}:
+        return system_figure(runs, out)
+    if len(kinds) > 1:
+        raise ValueError("cannot plot agent runs and system runs in one figure; plot them separately")
     fig, axes = plt.subplots(2, 2, figsize=(12, 9))
     a = axes.ravel()
     colour = lambda k: RUN_COLOURS[k % len(RUN_COLOURS)]
@@ -165,6 +170,38 @@ def runs_figure(runs: Sequence[Run], out: Path) -> Path:
         panel.grid(alpha=0.3)
     a[1].legend(fontsize=7)
     return _save(fig, f"Trajectories, work and control forces of {len(runs)} run file(s); legend: formulation, backend, ζ, ω", out)
+
+
+def system_figure(runs: Sequence[Run], out: Path) -> Path:
+    """`gplc plot` of System runs (SPEC 8): q, constraint values, multipliers and energy over time.
+
+    Colour tells the coordinate or the row, line style the run (file); the legend names both.
+    """
+    fig, axes = plt.subplots(2, 2, figsize=(12, 8.5))
+    a = axes.ravel()
+    styles = ["-", "--", ":", "-."]
+    for k, run in enumerate(runs):
+        style = styles[k % len(styles)]
+        label = f"{run.attrs['formulation']}, {run.attrs['backend']}"
+        for i in range(run.q.shape[1]):
+            a[0].plot(run.time, run.q[:, i], style, color=RUN_COLOURS[i % len(RUN_COLOURS)],
+                      label=f"q[{i}] ({label})")
+        for j, name in enumerate(run.constraint_names or []):
+            colour = RUN_COLOURS[j % len(RUN_COLOURS)]
+            a[1].plot(run.time, run.constraint_value[:, j], style, color=colour, label=f"{name} ({label})")
+            a[2].plot(run.time, run.constraint_multiplier[:, j], style, color=colour, label=f"{name} ({label})")
+        a[3].plot(run.time, run.energy, style, color="k", label=label)
+        regularized = run.regularized
+        if regularized is not None and regularized.any():
+            a[2].fill_between(run.time, 0, 1, where=regularized > 0, color="tab:red", alpha=0.12,
+                              transform=a[2].get_xaxis_transform(), label=f"regularized ({label})")
+    for panel, (name, unit) in zip(a, [("coordinates", "q"), ("constraint values g", "g"),
+                                       ("multipliers", "λ"), ("work done by the control forces", "energy")]):
+        panel.set(title=name, xlabel="time [s]", ylabel=unit)
+        panel.grid(alpha=0.3)
+        if panel.get_legend_handles_labels()[0]:
+            panel.legend(fontsize=7)
+    return _save(fig, f"{len(runs)} system run file(s): coordinates, constraints, multipliers, work", out)
 
 
 def sweep_figures(sweep, heat_out: Path, error_out: Path) -> tuple[Path, Path]:

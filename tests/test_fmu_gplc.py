@@ -289,7 +289,7 @@ def test_c_runner_under_valgrind(runner_case):
 # ---------------------------------------------------------------- bad input at the FMU boundary
 
 def _instance(path: Path, tmp: Path) -> tuple[FMU2Slave, dict[str, int]]:
-    """An instance of our own (not the backends' shared one), with fmpy's printing logger."""
+    """An instance of our own (not the backends' shared one)."""
     directory = fmpy.extract(str(path), unzipdir=str(tmp))
     description = fmpy.read_model_description(directory)
     fmu = FMU2Slave(guid=description.guid, unzipDirectory=directory,
@@ -315,10 +315,13 @@ def controller_fmu(tmp_path_factory):
 def _fails(call, capsys, *messages: str) -> None:
     """`call` raises with fmi2Error and the FMU logs every one of `messages`."""
     capsys.readouterr()
+    fmu_simulate.fmu_messages()
     with pytest.raises(FMICallException) as failure:
         call()
     assert failure.value.status == FMI_ERROR
-    logged = capsys.readouterr().out
+    # fmpy routes every instance's messages to the last logger registered in the process:
+    # its printing default, or the backends' collecting one (gplc_sym.fmu.simulate).
+    logged = capsys.readouterr().out + fmu_simulate.fmu_messages()
     assert all(m in logged for m in messages), logged
 
 
