@@ -27,11 +27,12 @@ import numpy as np
 from tqdm import tqdm
 
 from .analysis import omega_for_distance, predicted_min_distance
-from .formulations import AgentController
-from .run import controller_for, initial_state, samples_for, scenario_parameters
 from .formulations import NORM_BASED
+from .laws import Law, law_of
+from .record import Samples
+from .run import samples_for
 from .scenario import Scenario, load_scenario
-from .simulate import Samples, rk4
+from .simulate import rk4
 
 MinDistance = Callable[[str, float, float], float]
 """(formulation, omega, zeta) -> first minimum of the approach distance [m] after the onset."""
@@ -59,9 +60,12 @@ CHUNK_STEPS = 10
 
 
 class Trajectory(Protocol):
-    """What the minimum needs of a block of samples: a `simulate.Samples` or a `results.Run`."""
+    """What the minimum needs of a block of samples: a `record.Samples` or a `results.Run`.
 
-    position: np.ndarray
+    Both carry the flat coordinates q = [x_0, y_0, x_1, y_1, ...] of an agent run.
+    """
+
+    q: np.ndarray
     active_count: np.ndarray
 
 
@@ -87,7 +91,7 @@ def first_minimum(blocks: Iterable[Trajectory], formulation: str) -> float:
     """
     best, previous, onset = math.inf, math.inf, False
     for block in blocks:
-        distance = approach_distance(block.position, formulation)
+        distance = approach_distance(block.q.reshape(len(block.q), -1, 2), formulation)
         for value, active in zip(distance, block.active_count > 0):
             onset = onset or bool(active)
             if onset and value > previous:
@@ -102,7 +106,6 @@ class _PythonCase:
     """What every Python run of one formulation shares: scenario, controller and free flight."""
 
     scenario: Scenario
-    controller: AgentController
     prefix_time: float
     q: np.ndarray
     qd: np.ndarray
@@ -117,17 +120,14 @@ def _python_case(path: str, formulation: str) -> _PythonCase:
     before the first active sample, so that no stage of its last step touches the buffers.
     """
     scenario = load_scenario(path, formulation)
-    controller = controller_for(scenario)
-    q0, qd0 = initial_state(scenario)
-    p = scenario_parameters(controller, scenario)
     samples: list[Samples] = []
-    for block in rk4(controller, p, q0, qd0, scenario.n_steps, scenario.step, block=CHUNK_STEPS):
+    for block in rk4(law_of(scenario), scenario.n_steps, scenario.step, block=CHUNK_STEPS):
         samples.append(block)
         if block.active_count.any():
             break
     run = Samples.concatenate(samples)
     k = max(int(np.argmax(run.active_count > 0)) - 2, 0)
-    return _PythonCase(scenario, controller, float(run.time[k]), run.position[k].ravel(), run.velocity[k].ravel())
+    return _PythonCase(scenario, float(run.time[k]), run.q[k], run.qd[k])
 
 
 @dataclass(frozen=True)
@@ -139,10 +139,9 @@ class PythonMinDistance:
     def __call__(self, formulation: str, omega: float, zeta: float) -> float:
         case = _python_case(self.scenario_path, formulation)
         scenario = dataclasses.replace(case.scenario, omega=omega, zeta=zeta)
-        p = scenario_parameters(case.controller, scenario)
+        law: Law = dataclasses.replace(law_of(scenario), q0=case.q, qd0=case.qd)  # law_of caches the controller
         remaining = scenario.n_steps - round(case.prefix_time / scenario.step)
-        return first_minimum(rk4(case.controller, p, case.q, case.qd, remaining, scenario.step,
-                                 t0=case.prefix_time, block=CHUNK_STEPS), formulation)
+        return first_minimum(rk4(law, remaining, scenario.step, t0=case.prefix_time, block=CHUNK_STEPS), formulation)
 
 
 @dataclass(frozen=True)
