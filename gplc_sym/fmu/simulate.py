@@ -22,6 +22,9 @@ from typing import Iterator
 
 import fmpy
 import numpy as np
+from fmpy.fmi1 import calloc, free
+from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from ..laws import Law
 from ..record import Samples
@@ -44,8 +47,19 @@ _MESSAGES: deque[str] = deque(maxlen=8)
 
 
 def _log(component, instance, status, category, message) -> None:
-    """The one logger of every instance: keep the FMU's messages for the error we raise."""
-    _MESSAGES.append(message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message))
+    """The one logger of the backends' instances: keep the FMU's messages for the error we raise.
+
+    Our wrapper formats its messages itself (a literal % arrives as %%), so no variadic
+    formatting proxy is needed: fmpy's proxy is one process-wide slot, and registering a logger
+    through it would steal every other instance's messages.
+    """
+    text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
+    _MESSAGES.append(text.replace("%%", "%"))
+
+
+_CALLBACKS = fmi2CallbackFunctions(logger=fmi2CallbackLoggerTYPE(_log),
+                                   allocateMemory=fmi2CallbackAllocateMemoryTYPE(calloc),
+                                   freeMemory=fmi2CallbackFreeMemoryTYPE(free))
 
 
 def fmu_messages() -> str:
@@ -85,8 +99,12 @@ def load(path: Path, kind: str) -> LoadedFMU:
         unzipdir = fmpy.extract(str(path))
         atexit.register(shutil.rmtree, unzipdir, ignore_errors=True)
         md = fmpy.read_model_description(unzipdir)
-        fmi_type = "ModelExchange" if kind == "me" else "CoSimulation"
-        instance = fmpy.instantiate_fmu(unzipdir, md, fmi_type=fmi_type, logger=_log)
+        me = kind == "me"
+        interface = md.modelExchange if me else md.coSimulation
+        instance = (FMU2Model if me else FMU2Slave)(guid=md.guid, unzipDirectory=unzipdir,
+                                                    modelIdentifier=interface.modelIdentifier,
+                                                    instanceName=path.stem)
+        instance.instantiate(callbacks=_CALLBACKS)
         _LOADED[path] = LoadedFMU(path, unzipdir, md, instance, kind)
     return _LOADED[path]
 
