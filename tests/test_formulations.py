@@ -5,7 +5,9 @@ import pytest
 
 from gplc_sym import kkt_step_numpy
 from gplc_sym.formulations import agent_parameters, build_controller
-from gplc_sym.simulate import Samples, rk4
+from gplc_sym.laws import Law
+from gplc_sym.record import Layout, Samples
+from gplc_sym.simulate import rk4
 
 from conftest import FORMULATIONS
 
@@ -34,16 +36,18 @@ def test_four_agent_crossing(formulation):
     buffers = np.full((n, 2), 3.0)
     p = agent_parameters(c.system, masses, buffers, omega=2.0, zeta=0.9)
     q0, qd0 = crossing(n)
-    run = Samples.concatenate(list(rk4(c, p, q0, qd0, 1000, 0.005, every=10)))
-    assert np.all(np.isfinite(run.position)) and run.active_count.max() >= 2
-    kinetic = 0.5 * (masses[None, :, None] * run.velocity ** 2).sum(axis=(1, 2))
+    law = Law(c, p, q0, qd0, Layout.agents(n), formulation, {}, ("", ""))
+    run = Samples.concatenate(rk4(law, 1000, 0.005, every=10))
+    position, velocity = run.q.reshape(len(run), n, 2), run.qd.reshape(len(run), n, 2)
+    assert np.all(np.isfinite(position)) and run.active_count.max() >= 2
+    kinetic = 0.5 * (masses[None, :, None] * velocity ** 2).sum(axis=(1, 2))
     assert run.energy[-1] == pytest.approx(kinetic[-1] - kinetic[0], rel=1e-3)
-    dist = np.linalg.norm(run.position[:, :, None] - run.position[:, None, :], axis=-1)
+    dist = np.linalg.norm(position[:, :, None] - position[:, None, :], axis=-1)
     dist[:, np.arange(n), np.arange(n)] = np.inf
     assert dist.min() > 1.0                                  # nobody passes through anybody
     if "centralized" in formulation and not formulation.endswith("decentralized"):
         # a centralized law exchanges only internal forces: total momentum is conserved
-        momentum = (masses[None, :, None] * run.velocity).sum(axis=1)
+        momentum = (masses[None, :, None] * velocity).sum(axis=1)
         np.testing.assert_allclose(momentum, momentum[:1].repeat(len(momentum), 0), atol=1e-8)
 
 
