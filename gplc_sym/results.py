@@ -112,7 +112,7 @@ class RunWriter:
             self._datasets = self._create_series(constraint_names, row_units)
             self._file.flush()
         except BaseException as exc:
-            self._discard()
+            self.discard()
             raise _write_error(self.path, exc) from exc
 
     def __enter__(self) -> RunWriter:
@@ -124,7 +124,7 @@ class RunWriter:
         elif issubclass(exc_type, (Interrupted, KeyboardInterrupt)):
             self.keep_partial()
         else:
-            self._discard()
+            self.discard()
         return False
 
     def append(self, block: Samples) -> None:
@@ -171,10 +171,10 @@ class RunWriter:
                 os.link(self.temporary, self.target)
                 self.temporary.unlink()
         except FileExistsError:
-            self._discard()
+            self.discard()
             raise ResultExistsError(self.path) from None
         except BaseException as exc:
-            self._discard()
+            self.discard()
             raise _write_error(self.path, exc) from exc
         return self.path
 
@@ -187,7 +187,7 @@ class RunWriter:
             os.replace(self.temporary, destination)
             return destination
         except (OSError, ResultWriteError):
-            self._discard()
+            self.discard()
             return None
 
     @property
@@ -250,7 +250,7 @@ class RunWriter:
                 raise ValueError(f"{self.path}: {name} block has shape {data.shape}, "
                                  f"expected ({k}, {', '.join(map(str, dataset.shape[1:]))})")
 
-    def _discard(self) -> None:
+    def discard(self) -> None:
         """Close and delete the temporary file: a run that failed must not look like a result."""
         try:
             if getattr(self, "_file", None) is not None and self._file.id.valid:

@@ -77,12 +77,27 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
     writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
                        parameters=law.parameters, layout=law.layout, constraint_names=law.names,
                        row_units=law.row_units, force=force, version=__version__)
-    with bar, writer, stop_requests() as stop:
-        for block in blocks:
-            with stop.deferred():
-                writer.append(block)
-            bar.update(float(block.time[-1]) - bar.n)
-    return Path(out)
+    reached = None
+    try:
+        with bar, stop_requests() as stop:
+            for block in blocks:
+                with stop.deferred():
+                    writer.append(block)
+                reached = float(block.time[-1])
+                bar.update(reached - bar.n)
+    except (Interrupted, KeyboardInterrupt) as exc:
+        if reached is None:
+            writer.discard()
+            where = "no sample was computed, nothing was written"
+        else:
+            kept = writer.keep_partial()
+            where = (f"the samples up to t = {reached:.6g} s are kept in {kept}" if kept
+                     else "the partial file could not be written")
+        raise Interrupted(f"{exc or 'interrupted by SIGINT'}; {where}") from None
+    except BaseException:
+        writer.discard()
+        raise
+    return writer.close()
 
 
 class _Stop:
