@@ -79,6 +79,15 @@ def test_formulations_2_and_3_agree_in_the_symmetric_case(simulate):
     f3 = simulate("--formulation", "3", name="f3.h5")
     assert np.abs(f2.position - f3.position).max() < 1e-12
     assert np.abs(f2.energy - f3.energy).max() < 1e-9
+    # F3's row for agent a is dg/dp_a - dg/dp_b = 2 dg/dp_a: each agent's copy carries half of
+    # F2's multiplier, so A^T lambda, the force, is the same (README, "Formulations 2 and 3")
+    for k, name in enumerate(f2.constraint_names):
+        active = np.abs(f2.constraint_multiplier[:, k]) > 1e-9
+        assert active.any(), name
+        for agent in (0, 1):
+            copy = f3.constraint_multiplier[:, f3.constraint_names.index(f"{name}@{agent}")]
+            np.testing.assert_allclose(copy[active], 0.5 * f2.constraint_multiplier[active, k], rtol=1e-9)
+    np.testing.assert_allclose(f3.control_force, f2.control_force, rtol=0, atol=1e-9)
 
 
 def test_formulations_2_and_3_differ_with_unequal_masses(tmp_path, simulate):

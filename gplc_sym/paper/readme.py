@@ -192,9 +192,8 @@ def phrases(e: m.Evidence, sweep: SweepResult, event_minimum: float | None, back
 
 def readme_numbers_text(quoted: Sequence[str], backend: str, quick: bool) -> str:
     """`readme_numbers.md`: one phrase per line ("- ...", table rows as they are)."""
-    note = ("Quick mode: the parameter map is the coarse grid and the runs are the full ones, so the map "
-            "phrase will not match README (made from the full mode)." if quick else
-            "Full mode; README quotes this mode with the default backend.")
+    note = ("Quick mode: the parameter map is the coarse grid, so its phrase is not the one README quotes "
+            "(README quotes the full mode)." if quick else "Full mode, the one README quotes.")
     lines = [TITLE, "", f"Backend `{backend}`. {note} `tests/test_paper_command.py` requires README.md to "
              "contain every phrase below (line breaks aside).", ""]
     return "\n".join(lines + [q if q.startswith("|") else f"- {q}" for q in quoted] + [""])
