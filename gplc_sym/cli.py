@@ -175,6 +175,9 @@ def cmd_plot(args) -> int:
         raise BadInput(f"--out {args.out}: an animation shows one run; give one RUN.h5, got {len(args.runs)}")
     _writable(out, args.force, "figure")
     runs = [_read_run(path) for path in args.runs]
+    if suffix == ".gif" and not runs[0].layout.is_agents:
+        raise BadInput(f"{args.runs[0]}: a run of a System (SPEC 8) has no robots to animate; "
+                       f"plot it to .png, .svg or .pdf")
     _replace_when_done(out, lambda temporary: _draw(runs, args.runs, temporary))
     print(out)
     return 0

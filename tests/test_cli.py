@@ -370,7 +370,6 @@ def test_progress_close_twice_is_harmless():
     assert stream.getvalue().count("done") == 1
 
 
-@pytest.mark.xfail(reason="until run.py reports through gplc_sym.progress (it uses tqdm directly)", strict=False)
 def test_simulate_progress_in_a_log_has_no_control_characters(tmp_path, capsys):
     assert main(["simulate", str(PAPER), "--out", str(tmp_path / "r.h5"), "--set", "duration=0.5"]) == 0
     err = capsys.readouterr().err

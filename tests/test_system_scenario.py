@@ -270,3 +270,11 @@ def test_cli_simulates_a_system_scenario(folder, capsys, monkeypatch):
     out = folder / "swing_system-pendulum_python.h5"
     assert out.is_file()
     assert "System pendulum with 2 coordinates" in capsys.readouterr().out
+
+
+def test_cli_plots_a_system_run_but_does_not_animate_it(folder, capsys):
+    run = folder / "swing.h5"
+    assert main(["simulate", str(write(folder, SCENARIO)), "--out", str(run)]) == 0
+    assert main(["plot", str(run), "--out", str(folder / "swing.svg")]) == 0
+    assert main(["plot", str(run), "--out", str(folder / "swing.gif")]) == 2
+    assert "System" in capsys.readouterr().err and not (folder / "swing.gif").exists()
