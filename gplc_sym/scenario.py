@@ -138,7 +138,7 @@ class SystemScenario(_Timed):
     output_interval: float
     q0: tuple[float, ...]
     qd0: tuple[float, ...]
-    parameters: dict[str, tuple[float, ...]]
+    parameters: dict[str, tuple[float, ...]] = field(hash=False)  # a dict: left out so the scenario hashes
     source: str
     path: str
     model_file: str = field(default="", compare=False)

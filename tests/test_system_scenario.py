@@ -278,3 +278,8 @@ def test_cli_plots_a_system_run_but_does_not_animate_it(folder, capsys):
     assert main(["plot", str(run), "--out", str(folder / "swing.svg")]) == 0
     assert main(["plot", str(run), "--out", str(folder / "swing.gif")]) == 2
     assert "System" in capsys.readouterr().err and not (folder / "swing.gif").exists()
+
+
+def test_a_system_scenario_hashes_like_an_agent_scenario(folder):
+    scenario = load_scenario(write(folder, SCENARIO))
+    assert hash(scenario) == hash(scenario) and {scenario: 1}[scenario] == 1
