@@ -12,16 +12,14 @@ has the same length.
 from __future__ import annotations
 
 import signal
-import sys
 import threading
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Callable, Iterator
 
-from tqdm import tqdm
-
 from . import __version__
 from .laws import Law, law_of
+from .progress import progress as reporter
 from .record import Samples
 from .results import Interrupted, RunWriter
 from .simulate import rk4
@@ -68,12 +66,11 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
                  progress: bool = False) -> Path:
     """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5).
 
-    `progress` shows a bar of simulated time on stderr (the command line turns it on). On
+    `progress` reports simulated time on stderr (gplc_sym.progress; the command line turns it on). On
     SIGINT or SIGTERM the samples so far are kept in RUN.partial.h5 and Interrupted is raised.
     """
     law, blocks = samples_for(scenario, backend)
-    bar = tqdm(total=round(scenario.duration, 9), unit="s", desc=f"{scenario.name} ({backend})",
-               disable=not progress, file=sys.stderr, leave=False, bar_format=BAR)
+    bar = reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress)
     writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
                        parameters=law.parameters, layout=law.layout, constraint_names=law.names,
                        row_units=law.row_units, force=force, version=__version__)
@@ -84,7 +81,7 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
                 with stop.deferred():
                     writer.append(block)
                 reached = float(block.time[-1])
-                bar.update(reached - bar.n)
+                bar.set(reached)
     except (Interrupted, KeyboardInterrupt) as exc:
         if reached is None:
             writer.discard()
@@ -139,5 +136,3 @@ def stop_requests():
         for s, h in previous.items():
             signal.signal(s, h)
 
-
-BAR = "{desc}: {percentage:3.0f}%|{bar}| t = {n:.3g} of {total:.3g} s [{elapsed}<{remaining}]"

@@ -20,6 +20,7 @@ import casadi as ca
 from .. import __version__
 from ..codegen import generate_bundle
 from ..formulations import NAMES as FORMULATIONS
+from ..progress import progress
 from ..laws import Law, agent_controller, controller_law, law_of, neutral
 from . import models
 from .contract import ModelInfo
@@ -72,7 +73,8 @@ def cached_build(info: ModelInfo, functions: list[ca.Function], step: float = 0.
     path = cache_dir() / f"{info.identifier}-{digest.hexdigest()[:16]}.fmu"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
-        build_fmu(info, functions, path, step=step)
+        with progress(None, f"building FMU {info.identifier} (first use; cached in {path.parent})"):
+            build_fmu(info, functions, path, step=step)
     return path
 
 
