@@ -12,6 +12,7 @@ import ctypes
 import dataclasses
 import math
 import os
+import re
 import shutil
 import subprocess
 import sys
@@ -45,6 +46,8 @@ ME_F = 11
 BANG_X0, BANG_FORCE = 1, 7
 RELAY_FLIP, RELAY_Y = 0, [1, 2, 3, 4]
 BUILT = ("cs", "me", "controller", "bang", "relays")
+FMU_SOURCES = Path(__file__).resolve().parents[1] / "gplc_sym" / "fmu"
+MAX_SUBSTEPS = int(re.search(r"#define MODEL_MAX_SUBSTEPS (\d+)", (FMU_SOURCES / "model.h").read_text()).group(1))
 
 
 def _build(toy: tuple, out: Path, **options) -> Path:
@@ -235,6 +238,46 @@ def test_build_errors_are_clear(tmp_path):
     assert not list(tmp_path.iterdir())
 
 
+@pytest.mark.parametrize("kind", BUILT)
+def test_every_kind_has_a_default_experiment(built, kind):
+    """startTime always; stepSize (the default RK4 substep) only where the FMU integrates."""
+    experiment = fmpy.read_model_description(str(built[kind])).defaultExperiment
+    assert (experiment.startTime, experiment.stopTime) == ("0.0", None)
+    assert experiment.stepSize == (repr(STEP) if kind == "cs" else None)
+
+
+@pytest.mark.parametrize("kind", ["cs", "me", "controller"])
+def test_stop_time_reaches_the_default_experiment(tmp_path, kind):
+    toy = fmu_toy.controller("ctl_stop") if kind == "controller" else fmu_toy.oscillator(f"osc_stop_{kind}", kind)
+    path = _build(toy, tmp_path / f"{kind}.fmu", stop_time=2.5)
+    experiment = fmpy.read_model_description(str(path)).defaultExperiment
+    assert (experiment.startTime, experiment.stopTime) == ("0.0", "2.5")
+    assert validate_fmu(str(path)) == []
+    checked = subprocess.run([sys.executable, "-m", "fmu_manipulation_toolbox.cli.fmutool", "-input", str(path),
+                              "-check"], capture_output=True, text=True)
+    assert checked.returncode == 0 and "ERROR" not in checked.stdout + checked.stderr
+    result = fmpy.simulate_fmu(str(path), output_interval=0.5)  # no stop_time: the FMU's own
+    assert result["time"][-1] == pytest.approx(2.5)
+
+
+def test_bad_stop_times_are_refused(tmp_path):
+    for bad in (0.0, -1.0, math.nan, math.inf):
+        with pytest.raises(ValueError, match=r"stop_time = .* must be finite and > 0"):
+            _build(fmu_toy.oscillator("osc_bad_stop", "cs"), tmp_path / "bad.fmu", stop_time=bad)
+    assert not list(tmp_path.iterdir())
+
+
+def test_states_are_outputs_listed_in_model_structure(built):
+    description = fmpy.read_model_description(str(built["me"]))
+    outputs = {u.variable.name: u for u in description.outputs}
+    assert list(outputs) == ["x", "v", "e", "position", "Q"]
+    assert [d.name for d in outputs["v"].dependencies] == ["v"]   # a state output: itself alone
+    assert outputs["Q"].dependencies is None                       # the others: every known
+    assert {u.variable.name for u in description.initialUnknowns} >= {"x", "der(x)", "Q"}
+    result = fmpy.simulate_fmu(str(built["me"]), stop_time=0.5, output_interval=0.1)
+    assert {"x", "v", "e", "position", "Q"} == set(result.dtype.names) - {"time"}
+
+
 # ---------------------------------------------------------------- simulation
 
 def _rk4(state, h, rhs):
@@ -330,6 +373,33 @@ def test_cs_refuses_calls_out_of_order(cs, capsys):
     _fails(lambda: slave.doStep(1.0, 0.1), capsys, "currentCommunicationPoint = 1 but the FMU is at t=0")
     _start(slave)
     _fails(lambda: slave.doStep(0.0, -0.1), capsys, "need finite values and a step > 0")
+
+
+def test_do_step_takes_at_most_max_substeps(cs, capsys):
+    """The cap of model.h, exactly: MAX_SUBSTEPS substeps run, one more is refused before any
+    runs (so at once), as is a step whose substep count is not finite."""
+    slave = cs.fmu
+    _start(slave)
+    slave.doStep(0.0, MAX_SUBSTEPS * STEP)
+    assert slave.getRealStatus(fmpy.fmi2.fmi2LastSuccessfulTime) == MAX_SUBSTEPS * STEP
+    refused = f"more than the {MAX_SUBSTEPS} one call may take"
+    for step, length, message in [
+            (STEP, (MAX_SUBSTEPS + 0.5) * STEP, f"needs {MAX_SUBSTEPS + 1} RK4 substeps of step = 0.01, {refused}"),
+            (STEP, 1e300, f"at t=0 needs 1.0000000000000001e+302 RK4 substeps of step = 0.01, {refused}"),
+            (1e-300, 1e10, f"needs a non-finite number of RK4 substeps of step = 1e-300 (at most {MAX_SUBSTEPS} per call)")]:
+        _start(slave, {CS_STEP: step})
+        started = time.perf_counter()
+        _fails(lambda: slave.doStep(0.0, length), capsys, message)
+        assert time.perf_counter() - started < 0.5
+        _fails(lambda: slave.getReal([CS_X]), capsys, "fmi2GetReal called in state error")
+
+
+def test_do_step_refuses_to_end_at_a_non_finite_time(controller, capsys):
+    slave = controller.fmu
+    _start(slave)
+    slave.doStep(0.0, 1e308)  # a controller has no substeps: any finite step is fine
+    _fails(lambda: slave.doStep(1e308, 1e308), capsys,
+           "fmi2DoStep: communication step 1e+308 at t=1e+308 ends at a non-finite time")
 
 
 def test_cs_refuses_bad_inputs_and_non_finite_results(cs, capsys):
@@ -494,7 +564,9 @@ def test_relations_change_only_in_event_mode(bang):
     assert list(z) == [-0.25]
     assert model.completedIntegratorStep() == (False, False)
     model.enterEventMode()
-    assert model.newDiscreteStates() == (True, False, False, False, False, 0.0)
+    # (newDiscreteStatesNeeded, terminate, nominalsChanged, valuesOfContinuousStatesChanged, ...):
+    # x did not jump, but the right-hand side switched, so the importer must restart its solver.
+    assert model.newDiscreteStates() == (True, False, False, True, False, 0.0)
     assert derivatives() == [0.0, 1.0]
     assert model.getReal([BANG_FORCE]) == [1.0]
     assert model.newDiscreteStates() == (False, False, False, False, False, 0.0)
@@ -519,6 +591,7 @@ def test_relations_settle_within_nm_plus_one_iterations(relays, capsys):
     model = relays.fmu
     off, on = [0.0] * fmu_toy.RELAYS, [1.0] * fmu_toy.RELAYS
     settled = (False, False, False, False, False, 0.0)
+    changed = (True, False, False, True, False, 0.0)  # m moved: iterate again, restart the solver
     _start(model)
     assert model.getReal(RELAY_Y) == off
     model.enterContinuousTimeMode()
@@ -526,7 +599,7 @@ def test_relations_settle_within_nm_plus_one_iterations(relays, capsys):
     assert model.getReal(RELAY_Y) == off  # relay 0 is live at t >= 1 but latched only at an event
     model.enterEventMode()
     steps = [model.newDiscreteStates() for _ in range(fmu_toy.RELAYS + 1)]
-    assert steps == [(True, *settled[1:])] * fmu_toy.RELAYS + [settled]
+    assert steps == [changed] * fmu_toy.RELAYS + [settled]
     assert model.getReal(RELAY_Y) == on
     _start(model)  # relay 0 holds itself on; only initialization's restart from m = 0 clears it
     assert model.getReal(RELAY_Y) == off

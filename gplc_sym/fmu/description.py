@@ -4,13 +4,18 @@ Variables appear in value-reference order, so a variable's 1-based index in Mode
 which ModelStructure refers to, is its value reference + 1.
 
 Choices that importers and checkers insist on:
-- States and derivatives are `local continuous initial="calculated"` without start: a state's
-  start comes from a parameter (state_start), so the FMU computes it during initialization.
-  Both are InitialUnknowns, as are the outputs (`initial="calculated"`); fmpy's validation and
-  fmutool -check reject the file when one is missing.
+- States are `causality="output"`, derivatives `local`, both `continuous initial="calculated"`
+  without start: a state's start comes from a parameter (state_start), so the FMU computes it
+  during initialization. States are outputs (FMI 2.0 allows a continuous state to be one) so
+  that importers record them by default and can connect them; they are listed under
+  ModelStructure/Outputs with the other outputs. States, derivatives and outputs are
+  InitialUnknowns (each once); fmpy's validation and fmutool -check reject the file when one
+  is missing.
 - Inputs carry a start value and no `initial` attribute (FMI 2.0 forbids it for inputs).
 - Parameters are `fixed` with `initial="exact"`: the FMU checks them once, at the end of
   initialization, and refuses to change them afterwards.
+- Every kind has a DefaultExperiment: startTime 0, stopTime when the caller knows one (a
+  scenario's duration), and for kind "cs" stepSize, the default RK4 substep.
 - Latched relations (ModelInfo.n_relations, model.h) are internal discrete states, which
   FMI 2.0 Model Exchange allows: they have no variables here, and their switching functions
   are among the model's own event indicators.
@@ -18,16 +23,26 @@ Choices that importers and checkers insist on:
 
 from __future__ import annotations
 
+import math
 import xml.etree.ElementTree as ET
 
 from .contract import STEP_NAME, ModelInfo, Variable, check_info, derivative_name
 
-SOURCE_FILES = ("fmi2.c",)
+# The hand-written C compiled into every FMU: the version-neutral core and the FMI 2.0 front end.
+SOURCE_FILES = ("engine.c", "fmi2.c")
 
 
-def model_description(info: ModelInfo, guid: str, *, step: float = 0.005) -> str:
-    """Return modelDescription.xml; `step` is the default RK4 substep of a "cs" model."""
+START_TIME = 0.0
+"""The FMU's default start time (DefaultExperiment startTime)."""
+
+
+def model_description(info: ModelInfo, guid: str, *, step: float = 0.005, stop_time: float | None = None) -> str:
+    """Return modelDescription.xml; `step` is the default RK4 substep of a "cs" model.
+
+    stop_time: DefaultExperiment's stopTime, finite and after START_TIME; None leaves it out.
+    """
     check_info(info, step)
+    check_stop_time(info, stop_time)
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0",
         "modelName": info.identifier,
@@ -45,12 +60,27 @@ def model_description(info: ModelInfo, guid: str, *, step: float = 0.005) -> str
             ET.SubElement(definitions, "Unit", {"name": unit})
     categories = ET.SubElement(root, "LogCategories")
     ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "errors"})
-    if info.kind == "cs":
-        ET.SubElement(root, "DefaultExperiment", {"startTime": "0.0", "stepSize": _real(step)})
+    root.append(_default_experiment(info, step, stop_time))
     root.append(_model_variables(info, step))
     root.append(_model_structure(info))
     ET.indent(root, space="  ")
     return '<?xml version="1.0" encoding="UTF-8"?>\n' + ET.tostring(root, encoding="unicode") + "\n"
+
+
+def check_stop_time(info: ModelInfo, stop_time: float | None) -> None:
+    """Raise ValueError unless `stop_time` is None or a finite time after START_TIME."""
+    if stop_time is not None and not (math.isfinite(stop_time) and stop_time > START_TIME):
+        raise ValueError(f"model {info.identifier!r}: stop_time = {stop_time!r} must be finite and > {START_TIME}")
+
+
+def _default_experiment(info: ModelInfo, step: float, stop_time: float | None) -> ET.Element:
+    """startTime always, stopTime when known, stepSize (the RK4 substep) for kind "cs"."""
+    attributes = {"startTime": _real(START_TIME)}
+    if stop_time is not None:
+        attributes["stopTime"] = _real(stop_time)
+    if info.kind == "cs":
+        attributes["stepSize"] = _real(step)
+    return ET.Element("DefaultExperiment", attributes)
 
 
 def _interface(info: ModelInfo) -> ET.Element:
@@ -105,21 +135,22 @@ def _model_variables(info: ModelInfo, step: float) -> ET.Element:
         vr += 1
 
     parameter = {"causality": "parameter", "variability": "fixed", "initial": "exact"}
-    calculated = {"causality": "local", "variability": "continuous", "initial": "calculated"}
+    output = {"causality": "output", "variability": "continuous", "initial": "calculated"}
+    local = {"causality": "local", "variability": "continuous", "initial": "calculated"}
     for p in info.parameters:
         add(p, parameter, {"start": _real(p.start)})
     if info.kind == "cs":
         add(Variable(STEP_NAME, "fixed RK4 substep of the FMU's integration", "s", step),
             parameter, {"start": _real(step)})
     for x in info.states:
-        add(x, calculated, {})
+        add(x, output, {})
     for x, index in zip(info.states, _indices(info)["states"]):
-        add(Variable(derivative_name(x), f"time derivative of {x.name}"), calculated,
+        add(Variable(derivative_name(x), f"time derivative of {x.name}"), local,
             {"derivative": str(index)})
     for u in info.inputs:
         add(u, {"causality": "input", "variability": "continuous"}, {"start": _real(u.start)})
     for y in info.outputs:
-        add(y, {"causality": "output", "variability": "continuous", "initial": "calculated"}, {})
+        add(y, output, {})
     return element
 
 
@@ -136,14 +167,18 @@ def _indices(info: ModelInfo) -> dict[str, list[int]]:
 
 
 def _model_structure(info: ModelInfo) -> ET.Element:
-    """Outputs, Derivatives and InitialUnknowns; no dependencies given = depends on all."""
+    """Outputs (the states among them), Derivatives and InitialUnknowns, each in ascending
+    index order. No dependencies given = depends on all knowns, except for a state output:
+    it is its own known, so it depends on itself alone, and an importer that connects it to
+    another FMU's input sees no direct feedthrough (no false algebraic loop)."""
     indices = _indices(info)
     states, derivatives, outputs = indices["states"], indices["derivatives"], indices["outputs"]
     element = ET.Element("ModelStructure")
-    for tag, unknowns in (("Outputs", outputs), ("Derivatives", derivatives),
+    for tag, unknowns in (("Outputs", states + outputs), ("Derivatives", derivatives),
                           ("InitialUnknowns", sorted(states + derivatives + outputs))):
         if unknowns:
             group = ET.SubElement(element, tag)
             for index in unknowns:
-                ET.SubElement(group, "Unknown", {"index": str(index)})
+                itself = {"dependencies": str(index)} if tag == "Outputs" and index in states else {}
+                ET.SubElement(group, "Unknown", {"index": str(index), **itself})
     return element

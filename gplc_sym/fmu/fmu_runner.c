@@ -47,29 +47,31 @@ static void logger(fmi2ComponentEnvironment env, fmi2String instance, fmi2Status
     fputc('\n', stderr);
 }
 
-/* Resolve one function; NULL (reported) if the library lacks it. */
-static void *symbol(void *library, const char *name)
+/* Resolve one function into *out (a function pointer of `size` bytes); 0 (reported) if the
+   library lacks it. ISO C has no conversion between object and function pointers, but POSIX
+   guarantees that dlsym's void * holds the function's address: copying its bytes is the
+   conversion POSIX itself describes, and it compiles under -Wpedantic. */
+static int resolve(void *library, const char *name, void *out, size_t size)
 {
     void *address = dlsym(library, name);
-    if (address == NULL) {
-        fprintf(stderr, "fmu_runner: %s not found: %s\n", name, dlerror());
+    if (address == NULL || size != sizeof address) {
+        fprintf(stderr, "fmu_runner: %s not found: %s\n", name, address == NULL ? dlerror() : "odd pointer size");
+        return 0;
     }
-    return address;
+    memcpy(out, &address, size);
+    return 1;
 }
+
+#define RESOLVE(field, name) resolve(library, name, &api->field, sizeof api->field)
 
 static int load_api(void *library, Api *api)
 {
-    api->instantiate = (fmi2InstantiateTYPE *)symbol(library, "fmi2Instantiate");
-    api->free_instance = (fmi2FreeInstanceTYPE *)symbol(library, "fmi2FreeInstance");
-    api->setup_experiment = (fmi2SetupExperimentTYPE *)symbol(library, "fmi2SetupExperiment");
-    api->enter_initialization = (fmi2EnterInitializationModeTYPE *)symbol(library, "fmi2EnterInitializationMode");
-    api->exit_initialization = (fmi2ExitInitializationModeTYPE *)symbol(library, "fmi2ExitInitializationMode");
-    api->set_real = (fmi2SetRealTYPE *)symbol(library, "fmi2SetReal");
-    api->get_real = (fmi2GetRealTYPE *)symbol(library, "fmi2GetReal");
-    api->do_step = (fmi2DoStepTYPE *)symbol(library, "fmi2DoStep");
-    api->terminate = (fmi2TerminateTYPE *)symbol(library, "fmi2Terminate");
-    return api->instantiate && api->free_instance && api->setup_experiment && api->enter_initialization &&
-           api->exit_initialization && api->set_real && api->get_real && api->do_step && api->terminate;
+    /* & not &&: report every missing function, not only the first. */
+    return RESOLVE(instantiate, "fmi2Instantiate") & RESOLVE(free_instance, "fmi2FreeInstance") &
+           RESOLVE(setup_experiment, "fmi2SetupExperiment") &
+           RESOLVE(enter_initialization, "fmi2EnterInitializationMode") &
+           RESOLVE(exit_initialization, "fmi2ExitInitializationMode") & RESOLVE(set_real, "fmi2SetReal") &
+           RESOLVE(get_real, "fmi2GetReal") & RESOLVE(do_step, "fmi2DoStep") & RESOLVE(terminate, "fmi2Terminate");
 }
 
 /* Parse "7,8,9" into a new array; its length in *n. NULL on a malformed list. */

@@ -29,10 +29,12 @@ import fmpy
 
 from ..codegen import generate_bundle
 from .contract import ModelInfo, check_function, check_info, densified, model_name, variable_names
-from .description import SOURCE_FILES, model_description
+from .description import SOURCE_FILES, check_stop_time, model_description
 
 HERE = Path(__file__).resolve().parent
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+# The hand-written headers next to SOURCE_FILES: the core's interface and the model contract.
+WRAPPER_HEADERS = ("engine.h", "model.h")
 PLATFORM = "linux64"
 KIND_MACRO = {"cs": "MODEL_KIND_CS", "me": "MODEL_KIND_ME", "controller": "MODEL_KIND_CONTROLLER"}
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
@@ -43,8 +45,10 @@ _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 # -ffp-contract=off: no fused multiply-add, whatever the compiler's default (clang, arm64), so
 #   the FMU's RK4 matches the Python reference to the last bit the arithmetic allows.
 # -Wall -Wextra -Werror: a warning is a build failure, in the wrapper and in generated code.
+# -Wpedantic: no GNU extension slips into what is promised as C99 (fmu_runner.c converts dlsym's
+#   result by memcpy for it; CasADi's generated C passes as it is).
 _FLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off",
-          "-Wall", "-Wextra", "-Werror")
+          "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 # CasADi keeps the fixed signature (arg, res, iw, w, mem) for every generated function and
 # `<f>_release(int mem)`, used or not; no CodeGenerator option removes the unused ones. The
 # exception applies to the bundle only: the hand-written wrapper stays fully strict.
@@ -70,14 +74,15 @@ def fmi_include_dir() -> Path:
 
 
 def build_fmu(info: ModelInfo, functions: Sequence[ca.Function], out: Path, *, cc: str = "cc",
-              step: float = 0.005) -> Path:
+              step: float = 0.005, stop_time: float | None = None) -> Path:
     """Build `out` (an .fmu) for `info`; return its path.
 
     functions: the CasADi Functions of the bundle; exactly one is `<identifier>_model`
     (contract.py), its outputs densified here. step: default RK4 substep of a "cs" model
-    (the `step` parameter; SPEC section 3's 0.005 s unless given).
+    (the `step` parameter; SPEC section 3's 0.005 s unless given). stop_time: the
+    DefaultExperiment's stopTime (e.g. a scenario's duration); None leaves it out.
     """
-    files = fmu_files(info, functions, step=step)
+    files = fmu_files(info, functions, step=step, stop_time=stop_time)
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="gplc-fmu-") as scratch:
         root = Path(scratch) / "fmu"
@@ -90,14 +95,16 @@ def build_fmu(info: ModelInfo, functions: Sequence[ca.Function], out: Path, *, c
     return out
 
 
-def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005) -> dict[str, str]:
+def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005,
+              stop_time: float | None = None) -> dict[str, str]:
     """Every text file of the FMU by its path in the archive: modelDescription.xml, sources/*."""
     check_info(info, step)
+    check_stop_time(info, stop_time)
     functions = _model_functions(info, functions)
     sources = _sources(info, functions)
-    guid = _guid(info, step, sources)
+    guid = _guid(info, step, stop_time, sources)
     sources["config.h"] = _config_h(info, guid, step)
-    return {"modelDescription.xml": model_description(info, guid, step=step),
+    return {"modelDescription.xml": model_description(info, guid, step=step, stop_time=stop_time),
             **{f"sources/{name}": text for name, text in sources.items()}}
 
 
@@ -117,7 +124,7 @@ def _model_functions(info: ModelInfo, functions: Sequence[ca.Function]) -> list[
 
 def _sources(info: ModelInfo, functions: Sequence[ca.Function]) -> dict[str, str]:
     """Every file of sources/ except config.h (which carries the GUID computed from these)."""
-    sources = {name: (HERE / name).read_text(encoding="utf-8") for name in (*SOURCE_FILES, "model.h")}
+    sources = {name: (HERE / name).read_text(encoding="utf-8") for name in (*SOURCE_FILES, *WRAPPER_HEADERS)}
     sources.update({name: (fmi_include_dir() / name).read_text(encoding="utf-8") for name in FMI_HEADERS})
     sources["build.sh"] = _build_script(info.identifier)
     banner = f"{info.identifier}: CasADi bundle of an FMI 2.0 {info.kind} FMU\n{info.generator}"
@@ -129,10 +136,10 @@ def _sources(info: ModelInfo, functions: Sequence[ca.Function]) -> dict[str, str
     return {**sources, **bundle}
 
 
-def _guid(info: ModelInfo, step: float, sources: dict[str, str]) -> str:
+def _guid(info: ModelInfo, step: float, stop_time: float | None, sources: dict[str, str]) -> str:
     """A GUID that changes whenever anything the FMU is made of changes, and only then."""
     digest = hashlib.sha256()
-    digest.update(json.dumps([dataclasses.asdict(info), step], sort_keys=True).encode())
+    digest.update(json.dumps([dataclasses.asdict(info), step, stop_time], sort_keys=True).encode())
     for name in sorted(sources):
         digest.update(f"\0{name}\0{sources[name]}".encode())
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "gplc-sym:" + digest.hexdigest())) + "}"
@@ -194,6 +201,9 @@ def _build_script(identifier: str) -> str:
     flags = shlex.join(compile_flags())
     bundle_flags = shlex.join(compile_flags(bundle=True))
     library = f"../binaries/{PLATFORM}/{identifier}.so"
+    # The hand-written sources compile strictly, the CasADi bundle with its one extra flag.
+    units = [(name, flags) for name in SOURCE_FILES] + [(f"{identifier}.c", bundle_flags)]
+    objects = " ".join(f'"$OBJ/{Path(name).stem}.o"' for name, _ in units)
     return (
         "#!/bin/sh\n"
         f"# Rebuilds binaries/{PLATFORM}/{identifier}.so from this folder alone: sh sources/build.sh\n"
@@ -203,10 +213,9 @@ def _build_script(identifier: str) -> str:
         'CC="${CC:-cc}"\n'
         'OBJ="$(mktemp -d)"\n'
         "trap 'rm -rf \"$OBJ\"' EXIT\n"
-        f'$CC {flags} -c fmi2.c -o "$OBJ/fmi2.o"\n'
-        f'$CC {bundle_flags} -c {identifier}.c -o "$OBJ/{identifier}.o"\n'
-        f"mkdir -p ../binaries/{PLATFORM}\n"
-        f'$CC -shared -o {library} "$OBJ/fmi2.o" "$OBJ/{identifier}.o" {shlex.join(_LINK_LIBS)}\n'
+        + "".join(f'$CC {unit_flags} -c {name} -o "$OBJ/{Path(name).stem}.o"\n' for name, unit_flags in units)
+        + f"mkdir -p ../binaries/{PLATFORM}\n"
+        f'$CC -shared -o {library} {objects} {shlex.join(_LINK_LIBS)}\n'
     )
 
 

@@ -1,7 +1,8 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{b24d4a97-1375-5423-bfdb-47b5496f617d}" description="2 agents under GPLC control (component-centralized), closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 6a6a6253ba5440f52ed686e5a802ea27b45347aadc88c1298f8f946dd4e1b5cb" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{79e8827a-bf14-5def-b26d-b9c6fcb74221}" description="2 agents (component-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 f664e2d472c5a3da57a86f4211849f1eddd5772976d62c91214d3e6102dde32d" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
+      <File name="engine.c" />
       <File name="fmi2.c" />
       <File name="gplc_component_centralized_n2_cs.c" />
     </SourceFiles>
@@ -44,58 +45,58 @@
     <ScalarVariable name="zeta" valueReference="7" description="damping ratio of the constraint oscillator" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.5" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].x0" valueReference="8" description="initial x position of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].x0" valueReference="8" description="initial position of agent 0 (x)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].y0" valueReference="9" description="initial y position of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].y0" valueReference="9" description="initial position of agent 0 (y)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].x0" valueReference="10" description="initial x position of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].x0" valueReference="10" description="initial position of agent 1 (x)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].y0" valueReference="11" description="initial y position of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].y0" valueReference="11" description="initial position of agent 1 (y)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].vx0" valueReference="12" description="initial x velocity of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].vx0" valueReference="12" description="initial velocity of agent 0 (x)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].vy0" valueReference="13" description="initial y velocity of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].vy0" valueReference="13" description="initial velocity of agent 0 (y)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].vx0" valueReference="14" description="initial x velocity of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].vx0" valueReference="14" description="initial velocity of agent 1 (x)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].vy0" valueReference="15" description="initial y velocity of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].vy0" valueReference="15" description="initial velocity of agent 1 (y)" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.0" unit="m/s" />
     </ScalarVariable>
     <ScalarVariable name="step" valueReference="16" description="fixed RK4 substep of the FMU's integration" causality="parameter" variability="fixed" initial="exact">
       <Real start="0.005" unit="s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].x" valueReference="17" description="x position of agent 0" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].x" valueReference="17" description="position of agent 0 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].y" valueReference="18" description="y position of agent 0" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].y" valueReference="18" description="position of agent 0 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].x" valueReference="19" description="x position of agent 1" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].x" valueReference="19" description="position of agent 1 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].y" valueReference="20" description="y position of agent 1" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].y" valueReference="20" description="position of agent 1 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].vx" valueReference="21" description="x velocity of agent 0" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].vx" valueReference="21" description="velocity of agent 0 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].vy" valueReference="22" description="y velocity of agent 0" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].vy" valueReference="22" description="velocity of agent 0 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].vx" valueReference="23" description="x velocity of agent 1" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].vx" valueReference="23" description="velocity of agent 1 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].vy" valueReference="24" description="y velocity of agent 1" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].vy" valueReference="24" description="velocity of agent 1 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="m/s" />
     </ScalarVariable>
-    <ScalarVariable name="energy" valueReference="25" description="work done by the control forces since t = 0" causality="local" variability="continuous" initial="calculated">
+    <ScalarVariable name="energy" valueReference="25" description="work done by the control forces since t = 0" causality="output" variability="continuous" initial="calculated">
       <Real unit="J" />
     </ScalarVariable>
     <ScalarVariable name="der(agent[0].x)" valueReference="26" description="time derivative of agent[0].x" causality="local" variability="continuous" initial="calculated">
@@ -125,45 +126,66 @@
     <ScalarVariable name="der(energy)" valueReference="34" description="time derivative of energy" causality="local" variability="continuous" initial="calculated">
       <Real derivative="26" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].fx" valueReference="35" description="x control force of agent 0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].fx" valueReference="35" description="control force of agent 0 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].fy" valueReference="36" description="y control force of agent 0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].fy" valueReference="36" description="control force of agent 0 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].fx" valueReference="37" description="x control force of agent 1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].fx" valueReference="37" description="control force of agent 1 (x)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].fy" valueReference="38" description="y control force of agent 1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[1].fy" valueReference="38" description="control force of agent 1 (y)" causality="output" variability="continuous" initial="calculated">
       <Real unit="N" />
     </ScalarVariable>
-    <ScalarVariable name="active_count" valueReference="39" description="number of active constraint rows" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="agent[0].fx_applied" valueReference="39" description="applied force of agent 0 (x)" causality="output" variability="continuous" initial="calculated">
+      <Real unit="N" />
+    </ScalarVariable>
+    <ScalarVariable name="agent[0].fy_applied" valueReference="40" description="applied force of agent 0 (y)" causality="output" variability="continuous" initial="calculated">
+      <Real unit="N" />
+    </ScalarVariable>
+    <ScalarVariable name="agent[1].fx_applied" valueReference="41" description="applied force of agent 1 (x)" causality="output" variability="continuous" initial="calculated">
+      <Real unit="N" />
+    </ScalarVariable>
+    <ScalarVariable name="agent[1].fy_applied" valueReference="42" description="applied force of agent 1 (y)" causality="output" variability="continuous" initial="calculated">
+      <Real unit="N" />
+    </ScalarVariable>
+    <ScalarVariable name="active_count" valueReference="43" description="number of active constraint rows" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="regularized" valueReference="40" description="1 when the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="regularized" valueReference="44" description="1 when an evaluation of the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].lambda" valueReference="41" description="multiplier of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].lambda" valueReference="45" description="multiplier of row x[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].lambda" valueReference="42" description="multiplier of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].lambda" valueReference="46" description="multiplier of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].value" valueReference="43" description="constraint value g of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].value" valueReference="47" description="constraint value g of row x[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].value" valueReference="44" description="constraint value g of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].value" valueReference="48" description="constraint value g of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].active" valueReference="45" description="1 when active of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].active" valueReference="49" description="1 when active of row x[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].active" valueReference="46" description="1 when active of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].active" valueReference="50" description="1 when active of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
+      <Unknown index="18" dependencies="18" />
+      <Unknown index="19" dependencies="19" />
+      <Unknown index="20" dependencies="20" />
+      <Unknown index="21" dependencies="21" />
+      <Unknown index="22" dependencies="22" />
+      <Unknown index="23" dependencies="23" />
+      <Unknown index="24" dependencies="24" />
+      <Unknown index="25" dependencies="25" />
+      <Unknown index="26" dependencies="26" />
       <Unknown index="36" />
       <Unknown index="37" />
       <Unknown index="38" />
@@ -176,6 +198,10 @@
       <Unknown index="45" />
       <Unknown index="46" />
       <Unknown index="47" />
+      <Unknown index="48" />
+      <Unknown index="49" />
+      <Unknown index="50" />
+      <Unknown index="51" />
     </Outputs>
     <Derivatives>
       <Unknown index="27" />
@@ -219,6 +245,10 @@
       <Unknown index="45" />
       <Unknown index="46" />
       <Unknown index="47" />
+      <Unknown index="48" />
+      <Unknown index="49" />
+      <Unknown index="50" />
+      <Unknown index="51" />
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>
