@@ -59,6 +59,15 @@ def pair_constraints(pair: PairConstraint, i: int, j: int, p_i: ca.SX, p_j: ca.S
             for row in pair(p_i - p_j, r_i, r_j)]
 
 
+def obstacle_constraints(pair: PairConstraint, i: int, m: int, p_i: ca.SX, center: ca.SX,
+                         r_i: ca.SX, half_size: ca.SX, omega, zeta) -> list[Constraint]:
+    """Agent i against static obstacle m (SPEC 7): the pair constraint with the obstacle as the
+    other body (a box of `half_size`, a circle's radius in half_size[0]); dp = p_i - c, so the
+    row acts on the agent's block only and the obstacle neither moves nor takes force."""
+    return [Constraint(row.g, "<=", row.c, omega, zeta, row.when, f"{row.axis}[{i},o{m}]")
+            for row in pair(p_i - center, r_i, half_size)]
+
+
 def partitioned_row(row: Row, side: int) -> Row:
     """Section 3.3: agent `side` (0 = i, 1 = j) of a pair takes the row assuming the other
     mirrors its acceleration: A_own = dg/dp_own - dg/dp_other, same b_hat.

@@ -168,9 +168,10 @@ def _to_samples(rows: list[tuple[float, list[float], list[float]]], law: Law) ->
     n, m = law.n, len(law.names)
     t = np.array([r[0] for r in rows])
     x = np.array([r[1] for r in rows]).reshape(len(rows), 2 * n + 1)
-    y = np.array([r[2] for r in rows]).reshape(len(rows), 2 * n + 2 + 3 * m)
-    lam, g, active = (y[:, 2 * n + 2 + k * m:2 * n + 2 + (k + 1) * m] for k in range(3))
+    y = np.array([r[2] for r in rows]).reshape(len(rows), 2 * n + 3 + 3 * m)
+    lam, g, active = (y[:, 2 * n + 3 + k * m:2 * n + 3 + (k + 1) * m] for k in range(3))
     return Samples(time=t, q=x[:, :n], qd=x[:, n:2 * n], control_force=y[:, :n], applied_force=y[:, n:2 * n],
                    energy=x[:, 2 * n], active_count=y[:, 2 * n].round().astype(np.int32),
-                   regularized=(y[:, 2 * n + 1] > 0.5).astype(np.uint8), dropped_count=np.zeros(len(rows), np.int32),
+                   regularized=(y[:, 2 * n + 1] > 0.5).astype(np.uint8),
+                   dropped_count=y[:, 2 * n + 2].round().astype(np.int32),
                    value=g, multiplier=lam, active=(active > 0.5).astype(np.uint8))

@@ -8,14 +8,19 @@ agent on its relative states (CasADi `map`, so generated C emits the kernel once
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import Protocol
 
 import casadi as ca
 import numpy as np
 
-from .agents import PairConstraint, component_pair, norm_pair, pair_constraints, pair_rows, pairs, partitioned_row
+from .agents import (PairConstraint, component_pair, norm_pair, obstacle_constraints, pair_constraints, pair_rows,
+                     pairs, partitioned_row)
 from .constraint import Row
 from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
+from .navigation import (DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE, navigation_force,
+                         preferred_velocity, right_hand_turn)
+from .relations import find_relations, replace_relations, switching_function
 from .system import System
 
 FORMULATIONS = {  # canonical name: (pair constraint, decentralized); index + 1 is the paper's number
@@ -47,7 +52,71 @@ def formulation_name(value: str | int) -> str:
 
 
 PAPER_DEFAULTS = {"mass": 10.0, "buffer": 6.0, "omega": 2.0, "zeta": 0.5}
-KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid", "force"]
+KERNEL_INPUTS = ["mass", "omega", "zeta", "dp", "dv", "r_i", "r_j", "side", "valid", "force",
+                 "do", "vo", "r_own", "ho"]
+"""Inputs of the decentralized per-agent kernel: its own mass, the oscillator, per neighbour slot
+the pair's relative state, buffers, side and validity, the agent's applied force, and per
+obstacle the agent's offset from it, its own velocity and buffer and the obstacle's half-size."""
+
+
+@dataclass(frozen=True)
+class Structure:
+    """What the symbolic law of N agents depends on (everything else is a parameter value).
+
+    n_knots: knots of every agent's target path (0: no agent has a target, no applied force:
+    the paper's case). max_neighbours / sensing: the decentralized neighbour limit (SPEC 7;
+    None / False: every other agent). One Structure is one generated law and one FMU.
+    """
+
+    formulation: str
+    n_agents: int
+    n_obstacles: int = 0
+    n_knots: int = 0
+    max_neighbours: int | None = None
+    sensing: bool = False
+    deadlock_resolution: str = "none"
+
+    def __post_init__(self) -> None:
+        if self.formulation not in FORMULATIONS:
+            raise ValueError(f"unknown formulation {self.formulation!r}; expected one of {list(FORMULATIONS)}")
+        if self.n_agents < 1:
+            raise ValueError(f"need at least one agent, got {self.n_agents}")
+        if self.deadlock_resolution not in DEADLOCK_RESOLUTIONS:
+            raise ValueError(f"unknown deadlock_resolution {self.deadlock_resolution!r}; "
+                             f"expected one of {DEADLOCK_RESOLUTIONS}")
+
+    @property
+    def pair(self) -> PairConstraint:
+        return FORMULATIONS[self.formulation][0]
+
+    @property
+    def decentralized(self) -> bool:
+        return FORMULATIONS[self.formulation][1]
+
+    @property
+    def limited(self) -> bool:
+        """Whether a decentralized agent may leave out some other agents (SPEC 7 neighbours)."""
+        k = self.max_neighbours
+        return self.decentralized and (self.sensing or (k is not None and k < self.n_agents - 1))
+
+    def normalized(self) -> "Structure":
+        """The same law with the settings it ignores cleared, so equal laws compare equal."""
+        if self.limited:
+            return self
+        return Structure(self.formulation, self.n_agents, self.n_obstacles, self.n_knots,
+                         deadlock_resolution=self.deadlock_resolution if self.n_knots else "none")
+
+    @property
+    def name(self) -> str:
+        """The C-safe system name, e.g. component_centralized_n2 or norm_decentralized_n16_l1_k8_rh:
+        it prefixes every generated symbol and depends only on what the generated code depends on."""
+        s = self.normalized()
+        name = f"{s.formulation.replace('-', '_')}_n{s.n_agents}"
+        name += f"_o{s.n_obstacles}" if s.n_obstacles else ""
+        name += f"_l{s.n_knots}" if s.n_knots else ""
+        if s.limited:
+            name += (f"_k{s.max_neighbours}" if s.max_neighbours is not None else "") + ("_s" if s.sensing else "")
+        return name + ("_rh" if s.deadlock_resolution == "right-hand" else "")
 
 
 class AgentController(Protocol):
@@ -55,6 +124,7 @@ class AgentController(Protocol):
 
     system: System
     formulation: str
+    structure: Structure
     names: list[str]
     step: ca.Function
 
@@ -62,18 +132,53 @@ class AgentController(Protocol):
     def n_rows(self) -> int: ...
 
 
-def agent_system(name: str, n_agents: int) -> System:
-    """N planar double integrators (eq. 15): q = [x_0, y_0, x_1, y_1, ...], no applied forces.
+def agent_system(structure: Structure) -> System:
+    """N planar double integrators (eq. 15): q = [x_0, y_0, x_1, y_1, ...], navigation as f.
 
-    Parameters: `mass` (N), `buffer` (2N, [r_x, r_y] per agent), `omega`, `zeta`.
+    Parameters: `mass` (N), `buffer` (2N, [r_x, r_y] per agent), `omega`, `zeta`; with targets
+    `has_target` (N), `path` (3 L N: per agent L knots t, x, y), `max_speed` (N), `relax_time`
+    (N), and for the right-hand rule `right_hand_angle` (degrees), `right_hand_range` (N);
+    with obstacles `obstacle_center` (2M), `obstacle_half_size` (2M); with a sensing radius
+    `sensing_radius`.
     """
-    s = System(name, 2 * n_agents)
-    mass = ca.vertcat(s.parameter("mass", [PAPER_DEFAULTS["mass"]] * n_agents))
-    s.parameter("buffer", [PAPER_DEFAULTS["buffer"]] * (2 * n_agents))
+    n, L, M = structure.n_agents, structure.n_knots, structure.n_obstacles
+    s = System(structure.name, 2 * n)
+    mass = ca.vertcat(s.parameter("mass", [PAPER_DEFAULTS["mass"]] * n))
+    buffer = s.parameter("buffer", [PAPER_DEFAULTS["buffer"]] * (2 * n))
     s.parameter("omega", PAPER_DEFAULTS["omega"])
     s.parameter("zeta", PAPER_DEFAULTS["zeta"])
     s.mass_matrix = ca.diag(ca.vec(ca.repmat(mass.T, 2, 1)))
+    if L:
+        s.forces = _navigation(s, structure, mass, ca.vertcat(buffer))
+    if M:
+        s.parameter("obstacle_center", [0.0] * (2 * M))
+        s.parameter("obstacle_half_size", [1.0] * (2 * M))
+    if structure.sensing and structure.decentralized:
+        s.parameter("sensing_radius", 1e3)
     return s
+
+
+def _navigation(s: System, structure: Structure, mass: ca.SX, buffer: ca.SX) -> ca.SX:
+    """The agents' applied forces f_nav (navigation.py), stacked like q."""
+    n, L = structure.n_agents, structure.n_knots
+    has_target = ca.vertcat(s.parameter("has_target", [0.0] * n))
+    path = ca.vertcat(s.parameter("path", [0.0] * (3 * L * n)))
+    max_speed = ca.vertcat(s.parameter("max_speed", [1.0] * n))
+    relax_time = ca.vertcat(s.parameter("relax_time", [0.5] * n))
+    right_hand = structure.deadlock_resolution == "right-hand"
+    if right_hand:
+        angle = s.parameter("right_hand_angle", RIGHT_HAND_ANGLE) * (ca.pi / 180)
+        reach = ca.vertcat(s.parameter("right_hand_range", [RIGHT_HAND_RANGE * PAPER_DEFAULTS["buffer"]] * n))
+    pos = lambda v, a: v[2 * a:2 * a + 2]
+    forces = []
+    for a in range(n):
+        knots = ca.reshape(path[3 * L * a:3 * L * (a + 1)], 3, L).T
+        v_pref = preferred_velocity(pos(s.q, a), s.t, knots, max_speed[a], relax_time[a])
+        if right_hand:
+            others = [pos(s.q, b) for b in range(n) if b != a]
+            v_pref = right_hand_turn(v_pref, pos(s.q, a), others, angle, reach[a])
+        forces.append(navigation_force(mass[a], pos(s.qd, a), v_pref, relax_time[a], has_target[a]))
+    return ca.vertcat(*forces)
 
 
 def _symbols(s: System) -> dict[str, ca.SX]:
@@ -81,30 +186,39 @@ def _symbols(s: System) -> dict[str, ca.SX]:
     return {name: p[sl] for name, sl in s.parameter_slices().items()}
 
 
-def centralized(pair: PairConstraint, name: str, n_agents: int) -> Controller:
-    s = agent_system(name, n_agents)
+def centralized(structure: Structure) -> Controller:
+    """One System, one KKT step: a row set for every pair i < j and every (agent, obstacle)."""
+    s = agent_system(structure)
     sym = _symbols(s)
-    r = sym["buffer"]
-    for i, j in pairs(n_agents):
-        s.add(*pair_constraints(pair, i, j, s.q[2 * i:2 * i + 2], s.q[2 * j:2 * j + 2],
-                                r[2 * i:2 * i + 2], r[2 * j:2 * j + 2], sym["omega"], sym["zeta"]))
+    r, pair, n = sym["buffer"], structure.pair, structure.n_agents
+    pos = lambda v, a: v[2 * a:2 * a + 2]
+    for i, j in pairs(n):
+        s.add(*pair_constraints(pair, i, j, pos(s.q, i), pos(s.q, j), pos(r, i), pos(r, j), sym["omega"], sym["zeta"]))
+    for i in range(n):
+        for m in range(structure.n_obstacles):
+            s.add(*obstacle_constraints(pair, i, m, pos(s.q, i), pos(sym["obstacle_center"], m), pos(r, i),
+                                        pos(sym["obstacle_half_size"], m), sym["omega"], sym["zeta"]))
     return Controller(s)
 
 
-def agent_kernel(pair: PairConstraint, name: str, slots: int, latched: bool = False):
+def agent_kernel(structure: Structure, slots: int, latched: bool = False):
     """One agent's KKT step from its neighbours' relative states (KERNEL_INPUTS).
 
     Slot k holds the pair's dp = p_i - p_j and dv = v_i - v_j (i < j, so both agents decide the
     same branches), both buffers, which side of the pair the agent is (0: i, 1: j) and whether
-    the slot holds a neighbour at all. With `latched`, returns (kernel with a `mode` input,
-    its relations Function) as kkt.latched_kkt_function does.
+    the slot holds a neighbour at all. Obstacle m gives the rows of the pair (agent, obstacle)
+    on the agent's own block, unpartitioned: the obstacle neither moves nor mirrors. With
+    `latched`, returns (kernel with a `mode` input, its relations Function) as
+    kkt.latched_kkt_function does.
     """
+    M = structure.n_obstacles
     mass, omega, zeta = ca.SX.sym("mass"), ca.SX.sym("omega"), ca.SX.sym("zeta")
     dp, dv = ca.SX.sym("dp", 2 * slots), ca.SX.sym("dv", 2 * slots)
     r_i, r_j = ca.SX.sym("r_i", 2 * slots), ca.SX.sym("r_j", 2 * slots)
     side, valid = ca.SX.sym("side", slots), ca.SX.sym("valid", slots)
     f = ca.SX.sym("force", 2)  # the agent's applied force (its System's f, evaluated by the caller)
-    q, qd, ri, rj, t, rows = pair_rows(pair, omega, zeta)
+    do, vo, r_own, ho = ca.SX.sym("do", 2 * M), ca.SX.sym("vo", 2), ca.SX.sym("r_own", 2), ca.SX.sym("ho", 2 * M)
+    q, qd, ri, rj, t, rows = pair_rows(structure.pair, omega, zeta)
     kernel_rows: list[Row] = []
     for k in range(slots):
         sk = slice(2 * k, 2 * k + 2)
@@ -114,39 +228,59 @@ def agent_kernel(pair: PairConstraint, name: str, slots: int, latched: bool = Fa
             A = ca.if_else(side[k] < 0.5, own_i.A, own_j.A)
             g, c, A, b, active = ca.substitute([row.g, row.c, A, row.b_hat, row.active], *relative)
             kernel_rows.append(Row(f"{row.name}#{k}", g, c, A, b, ca.logic_and(active, valid[k] > 0.5)))
-    inputs = [mass, omega, zeta, dp, dv, r_i, r_j, side, valid, f]
+    for m in range(M):
+        sm = slice(2 * m, 2 * m + 2)
+        relative = [q, qd, ri, rj, t], [ca.vertcat(do[sm], 0, 0), ca.vertcat(vo, 0, 0), r_own, ho[sm], 0]
+        for row in rows:
+            g, c, A, b, active = ca.substitute([row.g, row.c, row.A[:, 0:2], row.b_hat, row.active], *relative)
+            kernel_rows.append(Row(f"{row.name}#o{m}", g, c, A, b, active))
+    inputs = [mass, omega, zeta, dp, dv, r_i, r_j, side, valid, f, do, vo, r_own, ho]
     build = latched_kkt_function if latched else kkt_function
-    return build(f"{name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), f, kernel_rows)
+    return build(f"{structure.name}_agent_step", inputs, KERNEL_INPUTS, mass * ca.SX.eye(2), f, kernel_rows)
 
 
 class DecentralizedController:
-    """Every agent runs `kernel` on its N - 1 neighbours; one Function with the centralized signature."""
+    """Every agent runs `kernel` on its N - 1 neighbours; one Function with the centralized signature.
 
-    def __init__(self, pair: PairConstraint, name: str, n_agents: int) -> None:
-        self.system = agent_system(name, n_agents)
-        self.pair = pair
-        slots = max(n_agents - 1, 1)
-        self.kernel = agent_kernel(pair, name, slots)
-        axes = [row.axis for row in pair(ca.SX.sym("dp", 2), ca.SX.sym("r", 2), ca.SX.sym("r", 2))]
+    With a neighbour limit (SPEC 7), agent a takes the other agents within `sensing_radius`
+    ordered by (centre distance, index), the first `max_neighbours` of them; the slots of the
+    others are invalid, and the overlapping ones left out are counted in `dropped`. The choice
+    is symbolic (ranks from pairwise comparisons), so every backend makes it the same way and
+    model exchange latches it like any other relation.
+    """
+
+    def __init__(self, structure: Structure) -> None:
+        self.structure = structure
+        self.system = agent_system(structure)
+        n = structure.n_agents
+        self.slots = max(n - 1, 1)
+        self.kernel = agent_kernel(structure, self.slots)
+        axes = [row.axis for row in structure.pair(ca.SX.sym("dp", 2), ca.SX.sym("r", 2), ca.SX.sym("r", 2))]
         # Row k of agent a's slot for neighbour b; a lone agent keeps one empty slot ("-").
-        self.names = [f"{axis}[{min(a, b)},{max(a, b)}]@{a}" if b is not None else f"{axis}[-]@{a}"
-                      for a in range(n_agents) for b in (_neighbours(a, n_agents) or [None]) for axis in axes]
-        self.step = self._step_function(n_agents, slots)
+        self.names = [name for a in range(n) for name in
+                      [f"{axis}[{min(a, b)},{max(a, b)}]@{a}" if b is not None else f"{axis}[-]@{a}"
+                       for b in (_neighbours(a, n) or [None]) for axis in axes]
+                      + [f"{axis}[{a},o{m}]@{a}" for m in range(structure.n_obstacles) for axis in axes]]
+        self.step = self._step_function()
 
     @property
     def n_rows(self) -> int:
         return len(self.names)
 
-    def _gather(self, n_agents: int, slots: int) -> ca.Function:
-        """(q, qd, t, p) -> kernel inputs, one column per agent."""
-        s = self.system
+    def _gather(self) -> tuple[list[ca.SX], ca.SX]:
+        """Symbolic kernel inputs (one column per agent) and the dropped count, from (q, qd, t, p)."""
+        s, st, slots = self.system, self.structure, self.slots
         sym = _symbols(s)
+        n, M = st.n_agents, st.n_obstacles
         cols = {k: [] for k in KERNEL_INPUTS}
         pos = lambda v, a: v[2 * a:2 * a + 2]
-        for a in range(n_agents):
-            nb = _neighbours(a, n_agents)
+        dropped = ca.SX(0)
+        for a in range(n):
+            nb = _neighbours(a, n)
             ij = [(min(a, b), max(a, b)) for b in nb]
             fill = slots - len(nb)
+            valid, left_out = self._choice(a, nb) if st.limited else (ca.SX.ones(len(nb)), ca.SX(0))
+            dropped += left_out
             cols["mass"].append(sym["mass"][a])
             cols["omega"].append(sym["omega"])
             cols["zeta"].append(sym["zeta"])
@@ -155,42 +289,98 @@ class DecentralizedController:
             cols["r_i"].append(ca.vertcat(*[pos(sym["buffer"], i) for i, _ in ij], ca.SX.ones(2 * fill)))
             cols["r_j"].append(ca.vertcat(*[pos(sym["buffer"], j) for _, j in ij], ca.SX.ones(2 * fill)))
             cols["side"].append(ca.vertcat(*[float(a != i) for i, _ in ij], ca.SX.zeros(fill)))
-            cols["valid"].append(ca.vertcat(ca.SX.ones(len(nb)), ca.SX.zeros(fill)))
+            cols["valid"].append(ca.vertcat(valid, ca.SX.zeros(fill)))
             cols["force"].append(pos(s.forces, a))
-        outs = [ca.horzcat(*cols[k]) for k in KERNEL_INPUTS]
-        return ca.Function(f"{s.name}_gather", [s.q, s.qd, s.t, s.p], outs, STEP_INPUTS, KERNEL_INPUTS)
+            centers = sym.get("obstacle_center", ca.SX(0, 1))
+            cols["do"].append(ca.vertcat(*[pos(s.q, a) - pos(centers, m) for m in range(M)]) if M else ca.SX(0, 1))
+            cols["vo"].append(pos(s.qd, a))
+            cols["r_own"].append(pos(sym["buffer"], a))
+            cols["ho"].append(sym.get("obstacle_half_size", ca.SX(0, 1)))
+        return [ca.horzcat(*cols[k]) for k in KERNEL_INPUTS], dropped
+
+    def _choice(self, a: int, others: list[int]) -> tuple[ca.SX, ca.SX]:
+        """(valid per other agent, overlapping others left out) for agent a (SPEC 7 neighbours)."""
+        s, st = self.system, self.structure
+        sym = _symbols(s)
+        pos = lambda v, b: v[2 * b:2 * b + 2]
+        d2 = {b: ca.sumsqr(pos(s.q, a) - pos(s.q, b)) for b in others}
+        within = {b: (d2[b] <= sym["sensing_radius"] ** 2) if st.sensing else ca.SX(1) for b in others}
+        limit = st.max_neighbours if st.max_neighbours is not None else len(others)
+        valid, left_out = [], ca.SX(0)
+        for b in others:
+            closer = [ca.logic_and(within[c], ca.logic_or(d2[c] < d2[b], ca.logic_and(d2[c] == d2[b], c < b)))
+                      for c in others if c != b]
+            rank = sum(closer, ca.SX(0))
+            taken = ca.logic_and(within[b], rank < limit)
+            valid.append(taken)
+            overlap = _overlap(st.pair, pos(s.q, a) - pos(s.q, b), pos(sym["buffer"], a), pos(sym["buffer"], b))
+            left_out += ca.logic_and(ca.logic_and(within[b], overlap), ca.logic_not(taken))
+        return ca.vertcat(*valid), left_out
 
     def _args(self) -> list[ca.MX]:
         s = self.system
         return [ca.MX.sym(nm, *x.shape) for nm, x in zip(STEP_INPUTS, (s.q, s.qd, s.t, s.p))]
 
-    def _step_function(self, n_agents: int, slots: int) -> ca.Function:
-        args = self._args()
-        gathered = self._gather(n_agents, slots)(*args)
-        return self._stepped(self.kernel.map(n_agents, "serial")(*gathered), args)
+    def _gather_function(self, latched: bool = False):
+        """(q, qd, t, p[, mode]) -> kernel inputs and dropped; latched: also its relations Function."""
+        s = self.system
+        outs, dropped = self._gather()
+        outs = outs + [dropped]
+        args, names = [s.q, s.qd, s.t, s.p], STEP_INPUTS
+        relations = None
+        if latched:
+            found = find_relations(outs)
+            mode = ca.SX.sym("mode", len(found))
+            z = ca.vertcat(*(switching_function(r) for r in found)) if found else ca.SX(0, 1)
+            relations = ca.Function(f"{s.name}_gather_relations", args, [z, ca.vertcat(*found) if found else ca.SX(0, 1)])
+            outs = replace_relations(outs, found, mode)
+            args, names = [*args, mode], [*STEP_INPUTS, "mode"]
+        gather = ca.Function(f"{s.name}_gather", args, outs, names, [*KERNEL_INPUTS, "dropped"])
+        return gather, relations
 
-    def _stepped(self, outs, args, extra=()) -> ca.Function:
-        qdd, lam, f_c, active, reg, g, f = outs
-        outs = [ca.densify(ca.vec(x)) for x in (qdd, lam, f_c, active, ca.mmax(reg), g, f)]
+    def _step_function(self) -> ca.Function:
+        args = self._args()
+        *gathered, dropped = self._gather_function()[0](*args)
+        return self._stepped(self.kernel.map(self.structure.n_agents, "serial")(*gathered), dropped, args)
+
+    def _stepped(self, outs, dropped, args, extra=()) -> ca.Function:
+        qdd, lam, f_c, active, reg, g, f, _ = outs
+        outs = [ca.densify(ca.vec(x)) for x in (qdd, lam, f_c, active, ca.mmax(reg), g, f, dropped)]
         names = [*STEP_INPUTS, *(nm for nm, _ in extra)]
         return ca.Function(f"{self.system.name}_kkt_step", [*args, *(x for _, x in extra)], outs, names, STEP_OUTPUTS)
 
     def latched(self) -> tuple[ca.Function, ca.Function]:
-        """(step with a `mode` input, relations), every agent's kernel latched on its own copy
-        of its pairs' relations (both agents of a pair see the same values, so they agree)."""
-        n = self.system.n // 2
-        slots = max(n - 1, 1)
-        kernel, relations = agent_kernel(self.pair, self.system.name, slots, latched=True)
-        n_rel = kernel.sparsity_in("mode").numel()
+        """(step with a `mode` input, relations): the gather's relations (neighbour choice,
+        navigation force) and every agent's kernel latched on its own copy of its pairs'
+        relations (both agents of a pair see the same values, so they agree)."""
+        n = self.structure.n_agents
+        kernel, kernel_relations = agent_kernel(self.structure, self.slots, latched=True)
+        gather, gather_relations = self._gather_function(latched=True)
+        n_gather = gather.sparsity_in("mode").numel()
+        n_kernel = kernel.sparsity_in("mode").numel()
         args = self._args()
-        gathered = self._gather(n, slots)(*args)
-        mode = ca.MX.sym("mode", n_rel * n)
-        step = self._stepped(kernel.map(n, "serial")(*gathered, ca.reshape(mode, n_rel, n)), args, [("mode", mode)])
-        z, r = relations.map(n, "serial")(*gathered)
-        return step, ca.Function(f"{self.system.name}_relations", args, [ca.vec(z), ca.vec(r)], STEP_INPUTS, ["z", "r"])
+        mode = ca.MX.sym("mode", n_gather + n_kernel * n)
+        *gathered, dropped = gather(*args, mode[:n_gather])
+        outs = kernel.map(n, "serial")(*gathered, ca.reshape(mode[n_gather:], n_kernel, n))
+        step = self._stepped(outs, dropped, args, [("mode", mode)])
+        # the kernel's relations are those of its inputs as the live (unlatched) gather gives them
+        *live, _ = self._gather_function()[0](*args)
+        z_k, r_k = kernel_relations.map(n, "serial")(*live)
+        z_g, r_g = gather_relations(*args)
+        relations = ca.Function(f"{self.system.name}_relations", args,
+                                [ca.vertcat(z_g, ca.vec(z_k)), ca.vertcat(r_g, ca.vec(r_k))], STEP_INPUTS, ["z", "r"])
+        return step, relations
 
     def __call__(self, q, qd, t: float, p=None) -> StepResult:
         return evaluate_step(self.step, q, qd, t, self.system.parameter_vector() if p is None else p)
+
+
+def _overlap(pair: PairConstraint, dp: ca.SX, r_a: ca.SX, r_b: ca.SX) -> ca.SX:
+    """Whether two buffers overlap: circles |dp| < r_a + r_b, rectangles on both axes."""
+    if pair is norm_pair:
+        return ca.sumsqr(dp) < (r_a[0] + r_b[0]) ** 2
+    r = r_a + r_b
+    return ca.logic_and(ca.fabs(dp[0]) < r[0], ca.fabs(dp[1]) < r[1])
 
 
 def _neighbours(a: int, n_agents: int) -> list[int]:
@@ -198,27 +388,24 @@ def _neighbours(a: int, n_agents: int) -> list[int]:
 
 
 def system_name(formulation: str, n_agents: int) -> str:
-    """The C-safe name of a multi-agent system, e.g. component_centralized_n2: it prefixes every
-    generated symbol, and depends only on what the generated code depends on."""
-    return f"{formulation.replace('-', '_')}_n{n_agents}"
+    """The C-safe name of the plain N-agent system of a formulation, e.g. component_centralized_n2."""
+    return Structure(formulation, n_agents).name
 
 
-def build_controller(formulation: str, n_agents: int, name: str | None = None) -> AgentController:
-    """The control law of `formulation` (a canonical name) for `n_agents` agents."""
-    if formulation not in FORMULATIONS:
-        raise ValueError(f"unknown formulation {formulation!r}; expected one of {list(FORMULATIONS)}")
-    if n_agents < 1:
-        raise ValueError(f"need at least one agent, got {n_agents}")
-    pair, decentral = FORMULATIONS[formulation]
-    name = name or system_name(formulation, n_agents)
-    controller = DecentralizedController(pair, name, n_agents) if decentral else centralized(pair, name, n_agents)
-    controller.formulation = formulation
+def build_controller(formulation: str | Structure, n_agents: int | None = None) -> AgentController:
+    """The control law of a Structure, or of a formulation (a canonical name) for n_agents agents."""
+    structure = formulation if isinstance(formulation, Structure) else Structure(formulation, n_agents)
+    structure = structure.normalized()
+    controller = DecentralizedController(structure) if structure.decentralized else centralized(structure)
+    controller.formulation = structure.formulation
+    controller.structure = structure
     return controller
 
 
-def agent_parameters(system: System, mass, buffer, omega: float, zeta: float) -> np.ndarray:
-    """The agents' parameter vector from per-agent masses (N) and buffers (N x 2)."""
-    return system.parameter_vector({
-        "mass": np.asarray(mass, float).ravel(),
-        "buffer": np.asarray(buffer, float).reshape(-1),
-        "omega": omega, "zeta": zeta})
+def agent_parameters(system: System, mass, buffer, omega: float, zeta: float, **more) -> np.ndarray:
+    """The agents' parameter vector from per-agent masses (N), buffers (N x 2) and any other
+    parameters of the agent system by name (navigation, obstacles, sensing)."""
+    values = {"mass": np.asarray(mass, float).ravel(), "buffer": np.asarray(buffer, float).reshape(-1),
+              "omega": omega, "zeta": zeta}
+    values.update({k: np.asarray(v, float).ravel() for k, v in more.items() if k in system.parameter_names})
+    return system.parameter_vector(values)

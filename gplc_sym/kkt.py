@@ -45,7 +45,7 @@ LINEAR_SOLVER = "qr"  # self-contained in generated C (see DESIGN pitfalls)
 SOLVER_OPTIONS = {"eps": 0.0}
 
 STEP_INPUTS = ["q", "qd", "t", "p"]
-STEP_OUTPUTS = ["qdd", "lam", "f_c", "active", "regularized", "g", "f"]
+STEP_OUTPUTS = ["qdd", "lam", "f_c", "active", "regularized", "g", "f", "dropped"]
 
 
 @dataclass(frozen=True)
@@ -59,6 +59,7 @@ class StepResult:
     regularized: bool
     g: np.ndarray
     f: np.ndarray
+    dropped: int = 0
 
 
 def stack_rows(rows: Sequence[Row], n: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX, ca.SX]:
@@ -69,8 +70,10 @@ def stack_rows(rows: Sequence[Row], n: int) -> tuple[ca.SX, ca.SX, ca.SX, ca.SX,
 
 
 def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
-                 M: ca.SX, f: ca.SX, rows: Sequence[Row]) -> ca.Function:
+                 M: ca.SX, f: ca.SX, rows: Sequence[Row], dropped: ca.SX | float = 0) -> ca.Function:
     """The KKT step over fixed candidate rows as one Function of `inputs` (-> STEP_OUTPUTS).
+
+    `dropped` counts candidates a neighbour limit left out (decentralized agents); 0 otherwise.
 
     The rows and the KKT matrix are SX, straight-line code in C; so are the proximal iterations
     after the solve for small systems. The solve is one MX linear-solver node, whose sparse QR
@@ -83,7 +86,7 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     b = ca.if_else(on, b, 0) if m else b
     active = ca.if_else(on, 1, 0) if m else active
     K, rhs = _kkt_system(M, f, A, b, active)
-    before = ca.Function(f"{name}_system", list(inputs), [K, rhs, A, active, g, f])
+    before = ca.Function(f"{name}_system", list(inputs), [K, rhs, A, active, g, f, ca.SX(dropped)])
     # Small steps unroll the iterations into straight-line C; large ones keep CasADi's loops,
     # since Y is dense (n + m) x n and unrolled it would make megabytes of C to compile.
     kind = ca.SX if K.shape[0] * rhs.shape[1] <= UNROLL_LIMIT else ca.MX
@@ -91,9 +94,9 @@ def kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequence[str],
     qdd, lam, regularized = _proximal_iterations(columns, n)
     after = ca.Function(f"{name}_iterations", [columns, A_in], [qdd, lam, -ca.mtimes(A_in.T, lam), regularized])
     mx = [ca.MX.sym(nm, *x.shape) for nm, x in zip(input_names, inputs)]
-    K, rhs, A, active, g, f = before(*mx)
+    K, rhs, A, active, g, f, dropped = before(*mx)
     qdd, lam, f_c, regularized = after(ca.solve(K, rhs, LINEAR_SOLVER, SOLVER_OPTIONS), A)
-    outs = [qdd, lam, f_c, active, regularized, g, f]
+    outs = [qdd, lam, f_c, active, regularized, g, f, dropped]
     return ca.Function(name, mx, [ca.densify(o) for o in outs], list(input_names), STEP_OUTPUTS)
 
 
@@ -118,8 +121,8 @@ def latched_kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequen
 def evaluate_step(step: ca.Function, q, qd, t: float, p) -> StepResult:
     """Call a KKT step Function and return numpy arrays."""
     # outputs are dense, so nonzeros() is every entry (and much cheaper than a numpy conversion)
-    qdd, lam, f_c, active, reg, g, f = (np.array(x.nonzeros()) for x in step(q, qd, t, p))
-    return StepResult(qdd, lam, f_c, active, bool(reg[0] > 0.5), g, f)
+    qdd, lam, f_c, active, reg, g, f, dropped = (np.array(x.nonzeros()) for x in step(q, qd, t, p))
+    return StepResult(qdd, lam, f_c, active, bool(reg[0] > 0.5), g, f, int(round(dropped[0])))
 
 
 class Controller:

@@ -64,7 +64,7 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
         if k % every == 0 or k == n_steps:
             r = _control(law, t, x)
             rows.append((t, x[:n].copy(), x[n:2 * n].copy(), r.f_c, r.f, x[2 * n], int(r.active.sum()),
-                         regularized or r.regularized, r.g, r.lam, r.active))
+                         regularized or r.regularized, r.dropped, r.g, r.lam, r.active))
             regularized = False
             if len(rows) == block:
                 yield _block(rows)
@@ -81,9 +81,9 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
 
 
 def _block(rows: list[tuple]) -> Samples:
-    t, q, qd, fc, f, e, count, reg, g, lam, act = (np.array(c) for c in zip(*rows))
+    t, q, qd, fc, f, e, count, reg, dropped, g, lam, act = (np.array(c) for c in zip(*rows))
     k = len(rows)
     return Samples(time=t, q=q, qd=qd, control_force=fc, applied_force=f, energy=e,
                    active_count=count.astype(np.int32), regularized=reg.astype(np.uint8),
-                   dropped_count=np.zeros(k, np.int32), value=g.reshape(k, -1), multiplier=lam.reshape(k, -1),
+                   dropped_count=dropped.astype(np.int32), value=g.reshape(k, -1), multiplier=lam.reshape(k, -1),
                    active=act.reshape(k, -1).astype(np.uint8))

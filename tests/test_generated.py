@@ -39,7 +39,7 @@ def test_kkt_step_c_compiles_strictly_and_matches_casadi(tmp_path, formulation):
     done = subprocess.run(cmd, capture_output=True, text=True)
     assert done.returncode == 0, done.stderr
     compiled = ca.external(f"{name}_kkt_step", str(library))
-    controller = build_controller(formulation, 2, name)
+    controller = build_controller(formulation, 2)
     rng = np.random.default_rng(5)
     p = controller.system.parameter_vector()
     for _ in range(20):

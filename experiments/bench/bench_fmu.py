@@ -126,7 +126,7 @@ def numpy_twin(formulation: str, n_agents: int) -> Callable[[np.ndarray, np.ndar
     Decentralized: the centralized twin's pair rows, partitioned per agent as in Section 3.3
     (A_own = dg/dp_own - dg/dp_other, same b_hat), one small KKT per agent.
     """
-    central = build_controller(formulation.replace("decentralized", "centralized"), n_agents, "bench_rows")
+    central = build_controller(formulation.replace("decentralized", "centralized"), n_agents)
     pairs = [tuple(int(v) for v in name[name.index("[") + 1:name.index("]")].split(",")) for name in central.names]
 
     def centralized(q, qd, p):

@@ -40,9 +40,9 @@ def _describe(law: Law, what: str) -> str:
     return f"{who} under GPLC control, {what}"
 
 
-def _law_outputs(f_c, f, active, regularized, lam, g) -> ca.MX:
+def _law_outputs(f_c, f, active, regularized, dropped, lam, g) -> ca.MX:
     """y of a closed loop or controller: forces, then the rows in variables.law_output_names' order."""
-    return ca.vertcat(f_c, f, ca.sum1(active), regularized, lam, g, active)
+    return ca.vertcat(f_c, f, ca.sum1(active), regularized, dropped, lam, g, active)
 
 
 def closed_loop(law: Law, kind: str, identifier: str, generator: str) -> tuple[ModelInfo, ca.Function]:
@@ -60,15 +60,15 @@ def closed_loop(law: Law, kind: str, identifier: str, generator: str) -> tuple[M
         n_relations = step.sparsity_in("mode").numel()
     if n_relations:    # (a law without any relation, e.g. one agent, has nothing to latch)
         m = ca.MX.sym("m", n_relations)
-        qdd, lam, f_c, active, regularized, g, f = step(q, qd, t, p_law, m)
+        qdd, lam, f_c, active, regularized, g, f, dropped = step(q, qd, t, p_law, m)
         z, r = relations(q, qd, t, p_law)
         inputs.append(m)
         extra_out = [r]
     else:
-        qdd, lam, f_c, active, regularized, g, f = controller.step(q, qd, t, p_law)
+        qdd, lam, f_c, active, regularized, g, f, dropped = controller.step(q, qd, t, p_law)
         z = ca.MX(0, 1)
     dx = ca.vertcat(qd, qdd, ca.dot(f_c, qd))
-    y = _law_outputs(f_c, f, active, regularized, lam, g)
+    y = _law_outputs(f_c, f, active, regularized, dropped, lam, g)
     function = _model_function(identifier, inputs, [dx, y, z, *extra_out])
     n_law = len(params)
     info = ModelInfo(
@@ -88,8 +88,8 @@ def controller_only(law: Law, identifier: str, generator: str) -> tuple[ModelInf
     controller, n, names = law.controller, law.n, naming(law.is_agents)
     params = names.parameters(controller.system.parameter_slices(), law.p)
     p, t, x, u = ca.MX.sym("p", len(params)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 2 * n)
-    _, lam, f_c, active, regularized, g, f = controller.step(u[:n], u[n:], t, p)
-    y = _law_outputs(f_c, f, active, regularized, lam, g)
+    _, lam, f_c, active, regularized, g, f, dropped = controller.step(u[:n], u[n:], t, p)
+    y = _law_outputs(f_c, f, active, regularized, dropped, lam, g)
     function = _model_function(identifier, [p, t, x, u], [ca.MX(0, 1), y, ca.MX(0, 1)])
     measured = [names.coordinate(i) for i in range(n)] + [names.velocity(i) for i in range(n)]
     info = ModelInfo(

@@ -128,7 +128,7 @@ def generated_files(formulation: str, n_agents: int) -> dict[str, str]:
     digest = hashlib.sha256(controller.step.serialize().encode()).hexdigest()
     banner = (f"{name}_kkt_step: the GPLC KKT step of {n_agents} agents, {formulation}\n"
               f"{GENERATOR}; system sha256 {digest}\n"
-              f"(q, qd, t, p) -> (qdd, lam, f_c, active, regularized, g, f)")
+              f"(q, qd, t, p) -> (qdd, lam, f_c, active, regularized, g, f, dropped)")
     files = generate_bundle([controller.step], f"{name}_kkt_step", banner)
     info, functions = model_for(law, "cs")
     for path, text in fmu_files(info, functions).items():

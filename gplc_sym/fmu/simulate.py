@@ -129,12 +129,13 @@ def output_names(law: Law) -> list[str]:
 def to_samples(rows: np.ndarray, law: Law) -> Samples:
     """Recorded rows (columns: time, then output_names(law)) as one Samples block."""
     rows = np.asarray(rows, float).reshape(-1, 1 + len(output_names(law)))
-    n, m, k = law.n, len(law.names), len(rows)
-    cols = iter(np.split(rows[:, 1:], np.cumsum([n, n, 1, n, n, 1, 1, m, m]), axis=1))
-    q, qd, energy, f_c, f, count, reg, lam, g, active = (next(cols) for _ in range(10))
+    n, m = law.n, len(law.names)
+    cols = iter(np.split(rows[:, 1:], np.cumsum([n, n, 1, n, n, 1, 1, 1, m, m]), axis=1))
+    q, qd, energy, f_c, f, count, reg, dropped, lam, g, active = (next(cols) for _ in range(11))
     return Samples(time=rows[:, 0], q=q, qd=qd, control_force=f_c, applied_force=f, energy=energy[:, 0],
                    active_count=count[:, 0].round().astype(np.int32), regularized=(reg[:, 0] > 0.5).astype(np.uint8),
-                   dropped_count=np.zeros(k, np.int32), value=g, multiplier=lam, active=(active > 0.5).astype(np.uint8))
+                   dropped_count=dropped[:, 0].round().astype(np.int32), value=g, multiplier=lam,
+                   active=(active > 0.5).astype(np.uint8))
 
 
 def fmu_samples(law: Law, scenario, kind: str, path: Path) -> Iterator[Samples]:

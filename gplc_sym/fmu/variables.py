@@ -20,6 +20,7 @@ from .contract import Variable
 ENERGY = "energy"
 ACTIVE_COUNT = "active_count"
 REGULARIZED = "regularized"
+DROPPED_COUNT = "dropped_count"
 ROW_FIELDS = ("lambda", "value", "active")
 
 
@@ -34,11 +35,12 @@ def row_outputs(names: list[str]) -> list[Variable]:
     rows = [Variable(row_name(k, what), f"{described[what]} of row {name}", None)
             for what in ROW_FIELDS for k, name in enumerate(names)]
     return [Variable(ACTIVE_COUNT, "number of active constraint rows", None),
-            Variable(REGULARIZED, "1 when an evaluation of the KKT step depended on its regularization", None)] + rows
+            Variable(REGULARIZED, "1 when an evaluation of the KKT step depended on its regularization", None),
+            Variable(DROPPED_COUNT, "overlapping neighbours left out by the neighbour limit", None)] + rows
 
 
 def law_output_names(n_rows: int) -> list[str]:
-    return [ACTIVE_COUNT, REGULARIZED] + [row_name(k, what) for what in ROW_FIELDS for k in range(n_rows)]
+    return [ACTIVE_COUNT, REGULARIZED, DROPPED_COUNT] + [row_name(k, what) for what in ROW_FIELDS for k in range(n_rows)]
 
 
 @dataclass(frozen=True)

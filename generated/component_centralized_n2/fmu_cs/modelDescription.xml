@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{79e8827a-bf14-5def-b26d-b9c6fcb74221}" description="2 agents (component-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 f664e2d472c5a3da57a86f4211849f1eddd5772976d62c91214d3e6102dde32d" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{ec357a89-1b41-5f1f-a60f-3555213af62d}" description="2 agents (component-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 a9681454e005b02ccce3e28b2088dd47442ce21546c8e489b467bd97adab05f0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -156,22 +156,25 @@
     <ScalarVariable name="regularized" valueReference="44" description="1 when an evaluation of the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].lambda" valueReference="45" description="multiplier of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="dropped_count" valueReference="45" description="overlapping neighbours left out by the neighbour limit" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].lambda" valueReference="46" description="multiplier of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].lambda" valueReference="46" description="multiplier of row x[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].value" valueReference="47" description="constraint value g of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].lambda" valueReference="47" description="multiplier of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].value" valueReference="48" description="constraint value g of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].value" valueReference="48" description="constraint value g of row x[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].active" valueReference="49" description="1 when active of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].value" valueReference="49" description="constraint value g of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].active" valueReference="50" description="1 when active of row y[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].active" valueReference="50" description="1 when active of row x[0,1]" causality="output" variability="continuous" initial="calculated">
+      <Real />
+    </ScalarVariable>
+    <ScalarVariable name="constraint[1].active" valueReference="51" description="1 when active of row y[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
   </ModelVariables>
@@ -202,6 +205,7 @@
       <Unknown index="49" />
       <Unknown index="50" />
       <Unknown index="51" />
+      <Unknown index="52" />
     </Outputs>
     <Derivatives>
       <Unknown index="27" />
@@ -249,6 +253,7 @@
       <Unknown index="49" />
       <Unknown index="50" />
       <Unknown index="51" />
+      <Unknown index="52" />
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{ae12d8cf-6a3d-5c4d-8f22-e39cc1f7a2f7}" description="2 agents (component-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 7b8fa5afcf2442037feade1c456d8ca1c7ab3e3cbc678ee1ec4954ef9ae13ffb" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{fab52247-a631-5b1f-92eb-8731c6fd9443}" description="2 agents (component-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 34e0033b26e47937ea7d2fce1c9be230978dea38ba8ac146541d21973d41f842" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -156,40 +156,43 @@
     <ScalarVariable name="regularized" valueReference="44" description="1 when an evaluation of the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].lambda" valueReference="45" description="multiplier of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="dropped_count" valueReference="45" description="overlapping neighbours left out by the neighbour limit" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].lambda" valueReference="46" description="multiplier of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].lambda" valueReference="46" description="multiplier of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[2].lambda" valueReference="47" description="multiplier of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].lambda" valueReference="47" description="multiplier of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[3].lambda" valueReference="48" description="multiplier of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[2].lambda" valueReference="48" description="multiplier of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].value" valueReference="49" description="constraint value g of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[3].lambda" valueReference="49" description="multiplier of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].value" valueReference="50" description="constraint value g of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].value" valueReference="50" description="constraint value g of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[2].value" valueReference="51" description="constraint value g of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].value" valueReference="51" description="constraint value g of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[3].value" valueReference="52" description="constraint value g of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[2].value" valueReference="52" description="constraint value g of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].active" valueReference="53" description="1 when active of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[3].value" valueReference="53" description="constraint value g of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].active" valueReference="54" description="1 when active of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].active" valueReference="54" description="1 when active of row x[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[2].active" valueReference="55" description="1 when active of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].active" valueReference="55" description="1 when active of row y[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[3].active" valueReference="56" description="1 when active of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[2].active" valueReference="56" description="1 when active of row x[0,1]@1" causality="output" variability="continuous" initial="calculated">
+      <Real />
+    </ScalarVariable>
+    <ScalarVariable name="constraint[3].active" valueReference="57" description="1 when active of row y[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
   </ModelVariables>
@@ -226,6 +229,7 @@
       <Unknown index="55" />
       <Unknown index="56" />
       <Unknown index="57" />
+      <Unknown index="58" />
     </Outputs>
     <Derivatives>
       <Unknown index="27" />
@@ -279,6 +283,7 @@
       <Unknown index="55" />
       <Unknown index="56" />
       <Unknown index="57" />
+      <Unknown index="58" />
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

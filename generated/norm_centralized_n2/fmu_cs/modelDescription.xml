@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{3d810937-a496-5cf7-b0b4-a578092b0897}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 8c332c68ba7682bcf22fed4a86424ce0ee3caae6aedf2fbffb5cf2114fa1871e" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{2d3c9ae1-e101-5fe3-9aed-9f8fbe3cc27b}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 bd9d8da8d340844c76a60585e5b804c22b8bc325821567ff956b7e1ac7d8f919" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -156,13 +156,16 @@
     <ScalarVariable name="regularized" valueReference="44" description="1 when an evaluation of the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].lambda" valueReference="45" description="multiplier of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="dropped_count" valueReference="45" description="overlapping neighbours left out by the neighbour limit" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].value" valueReference="46" description="constraint value g of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].lambda" valueReference="46" description="multiplier of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].active" valueReference="47" description="1 when active of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].value" valueReference="47" description="constraint value g of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
+      <Real />
+    </ScalarVariable>
+    <ScalarVariable name="constraint[0].active" valueReference="48" description="1 when active of row norm[0,1]" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
   </ModelVariables>
@@ -190,6 +193,7 @@
       <Unknown index="46" />
       <Unknown index="47" />
       <Unknown index="48" />
+      <Unknown index="49" />
     </Outputs>
     <Derivatives>
       <Unknown index="27" />
@@ -234,6 +238,7 @@
       <Unknown index="46" />
       <Unknown index="47" />
       <Unknown index="48" />
+      <Unknown index="49" />
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

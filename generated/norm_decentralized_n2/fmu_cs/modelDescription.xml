@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{3bef6079-82d9-5643-9a85-fd7a91636994}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 d212b29d31c357fed1a875e023e9b1b3752f98620ef27ff1235a0b4623b017b3" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{b2b87433-736c-5e23-9ea9-047cde8e69a5}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 44b922a0a420d225451c10f7760685cddd4a61a7a7e750810b90df2a7426d3a1" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -156,22 +156,25 @@
     <ScalarVariable name="regularized" valueReference="44" description="1 when an evaluation of the KKT step depended on its regularization" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].lambda" valueReference="45" description="multiplier of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="dropped_count" valueReference="45" description="overlapping neighbours left out by the neighbour limit" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].lambda" valueReference="46" description="multiplier of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].lambda" valueReference="46" description="multiplier of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].value" valueReference="47" description="constraint value g of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].lambda" valueReference="47" description="multiplier of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].value" valueReference="48" description="constraint value g of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].value" valueReference="48" description="constraint value g of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[0].active" valueReference="49" description="1 when active of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[1].value" valueReference="49" description="constraint value g of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
-    <ScalarVariable name="constraint[1].active" valueReference="50" description="1 when active of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
+    <ScalarVariable name="constraint[0].active" valueReference="50" description="1 when active of row norm[0,1]@0" causality="output" variability="continuous" initial="calculated">
+      <Real />
+    </ScalarVariable>
+    <ScalarVariable name="constraint[1].active" valueReference="51" description="1 when active of row norm[0,1]@1" causality="output" variability="continuous" initial="calculated">
       <Real />
     </ScalarVariable>
   </ModelVariables>
@@ -202,6 +205,7 @@
       <Unknown index="49" />
       <Unknown index="50" />
       <Unknown index="51" />
+      <Unknown index="52" />
     </Outputs>
     <Derivatives>
       <Unknown index="27" />
@@ -249,6 +253,7 @@
       <Unknown index="49" />
       <Unknown index="50" />
       <Unknown index="51" />
+      <Unknown index="52" />
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,0 +1,102 @@
+"""Navigation as applied force (SPEC 7): targets, virtual leaders and deadlock resolution.
+
+Navigation is force, safety is constraint. A target pulls its agent through the applied force
+f of the System, so the KKT step still enforces the active collision rows exactly: the
+navigation law is the unconstrained motion those rows correct. Everything here is symbolic
+(CasADi SX), so it is derived, generated into C and latched in model exchange like the rest
+of the law: the saturation, the leader's segments and the right-hand turn are relations too.
+
+Target of agent i: a timed path of knots (t_k, x_k, y_k), strictly increasing in t. A goal is
+the path of one knot; shorter paths are padded with knots that stay at the last point, so one
+symbolic structure of L knots serves every agent (and one FMU every scenario of that shape).
+    p_T(t), v_T(t): before t_0 the first point, v_T = 0; on [t_k, t_k+1) linear, v_T the
+    segment's velocity (at a knot, the next segment's); from t_(L-1) on the last point, v_T = 0.
+    v_pref = v_T + sat(e / relax_time, max_speed),  e = p_T - p,  sat(x, V) = x min(1, V/|x|)
+    f_nav = m (v_pref - v) / relax_time
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+
+import casadi as ca
+
+DEADLOCK_RESOLUTIONS = ("none", "right-hand")
+RIGHT_HAND_ANGLE = 60.0
+"""Default largest turn of the preferred velocity [degrees] (`right_hand_angle`)."""
+RIGHT_HAND_RANGE = 4.0
+"""Default reach of the right-hand rule in units of the agent's larger buffer extent."""
+
+
+def saturate(x: ca.SX, limit: ca.SX) -> ca.SX:
+    """sat(x, V) = x min(1, V / |x|), and sat(0, V) = 0 (if_else never lets V / 0 through)."""
+    norm = ca.norm_2(x)
+    return x * ca.if_else(norm > limit, limit / norm, 1)
+
+
+def path_state(knots: ca.SX, t: ca.SX) -> tuple[ca.SX, ca.SX]:
+    """(p_T, v_T) of a piecewise-linear timed path; knots is L x 3 (t, x, y)."""
+    n = knots.shape[0]
+    point = lambda k: knots[k, 1:].T
+    p, v = point(0), ca.SX.zeros(2)  # before t_0: wait at the first point
+    for k in range(n - 1):
+        t0, t1 = knots[k, 0], knots[k + 1, 0]
+        on = ca.logic_and(t >= t0, t < t1)
+        velocity = (point(k + 1) - point(k)) / (t1 - t0)
+        p = ca.if_else(on, point(k) + (t - t0) * velocity, p)
+        v = ca.if_else(on, velocity, v)
+    after = t >= knots[n - 1, 0]
+    return ca.if_else(after, point(n - 1), p), ca.if_else(after, ca.SX.zeros(2), v)
+
+
+def preferred_velocity(p: ca.SX, t: ca.SX, knots: ca.SX, max_speed: ca.SX, relax_time: ca.SX) -> ca.SX:
+    p_target, v_target = path_state(knots, t)
+    return v_target + saturate((p_target - p) / relax_time, max_speed)
+
+
+def right_hand_turn(v_pref: ca.SX, p: ca.SX, others: Sequence[ca.SX], angle: ca.SX, reach: ca.SX) -> ca.SX:
+    """Turn v_pref clockwise by up to `angle` (radians) while other agents stand close ahead.
+
+    Each other agent j at offset d = p_j - p weighs w_j = (1 - |d| / reach)+ (cos a_j)+, a_j the
+    angle between d and v_pref: full weight touching and straight ahead, none beside, behind or
+    beyond `reach`. The turn is angle * min(1, sum w_j): in a symmetric crowd every agent turns
+    the same way, so head-on pairs pass right-to-right and a ring of agents circulates instead of
+    pressing together. It changes only the direction of the preferred velocity, never the rows.
+    """
+    speed = ca.norm_2(v_pref)
+    heading = v_pref / ca.if_else(speed > 0, speed, 1)
+    weight = ca.SX(0)
+    for q in others:
+        d = q - p
+        distance = ca.norm_2(d)
+        ahead = ca.dot(d, heading) / ca.if_else(distance > 0, distance, 1)
+        weight += ca.fmax(0, 1 - distance / reach) * ca.fmax(0, ahead)
+    turn = -angle * ca.fmin(1, weight)  # negative: clockwise, to the right
+    c, s = ca.cos(turn), ca.sin(turn)
+    return ca.vertcat(c * v_pref[0] - s * v_pref[1], s * v_pref[0] + c * v_pref[1])
+
+
+def navigation_force(mass: ca.SX, v: ca.SX, v_pref: ca.SX, relax_time: ca.SX, has_target: ca.SX) -> ca.SX:
+    """f_nav = m (v_pref - v) / relax_time for an agent with a target, else 0."""
+    return ca.if_else(has_target > 0.5, mass * (v_pref - v) / relax_time, ca.SX.zeros(2))
+
+
+def padded_knots(goal: Sequence[float] | None, leader: Sequence[Sequence[float]] | None, n_knots: int) -> list[list[float]]:
+    """An agent's target as n_knots knots (t, x, y): a goal is one knot, paths wait at the end.
+
+    No target: zeros (the has_target flag switches the force off).
+    """
+    if leader:
+        knots = [list(map(float, k)) for k in leader]
+    elif goal is not None:
+        knots = [[0.0, float(goal[0]), float(goal[1])]]
+    else:
+        return [[float(k), 0.0, 0.0] for k in range(n_knots)]
+    last = knots[-1]
+    knots += [[last[0] + k + 1.0, last[1], last[2]] for k in range(n_knots - len(knots))]
+    return knots
+
+
+def degrees(angle: float) -> float:
+    return math.radians(angle)
