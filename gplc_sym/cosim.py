@@ -65,8 +65,11 @@ def command_names(law: Law) -> list[str]:
 
 
 def actuation_names(law: Law) -> list[str]:
-    """The plant's inputs: the control force on every coordinate."""
-    return [naming(law.is_agents).control_force(i).name for i in range(law.n)]
+    """The plant's inputs: the control force on every coordinate and, for agents, the
+    navigation force the controller commands (models.plant)."""
+    names = naming(law.is_agents)
+    return [v.name for v in (names.forces(law.n) if law.is_agents else
+                             [names.control_force(i) for i in range(law.n)])]
 
 
 @dataclass
@@ -156,7 +159,7 @@ def _master(controller: _Slave, plant: _Slave, law: Law, h: float,
         yield t, x, y
         if k == n_steps:
             break
-        pl.setReal(actuated, y[:n])
+        pl.setReal(actuated, y[:len(actuated)])
         pl.doStep(currentCommunicationPoint=t, communicationStepSize=h)
         ctl.doStep(currentCommunicationPoint=t, communicationStepSize=h)
     pl.terminate()

@@ -9,12 +9,13 @@ so an agent run is only the instance of the general path that has agents.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from functools import lru_cache
 
 import numpy as np
 
-from .formulations import NORM_BASED, AgentController, agent_parameters, build_controller
+from .formulations import NORM_BASED, AgentController, Structure, agent_parameters, build_controller
+from .navigation import padded_knots
 from .kkt import Controller
 from .record import Layout
 
@@ -31,6 +32,7 @@ class Law:
     formulation: str          # the result file's `formulation`: a formulation name or system:NAME
     parameters: dict          # the result file's `parameters` group
     row_units: tuple[str, str]  # units of the rows' values and multipliers
+    obstacles: dict = field(default_factory=dict)  # the result file's `obstacles` group
 
     @property
     def n(self) -> int:
@@ -52,30 +54,70 @@ def law_of(scenario) -> Law:
     return _agent_law(scenario)
 
 
+def agent_controller(structure: Structure | str, n_agents: int | None = None) -> AgentController:
+    """The law of a Structure (or of a formulation for N agents), derived once per process."""
+    if not isinstance(structure, Structure):
+        structure = Structure(structure, n_agents)
+    return _derived(structure.normalized())
+
+
 @lru_cache(maxsize=32)
-def agent_controller(formulation: str, n_agents: int) -> AgentController:
-    """Deriving a law costs more than many runs of it: one per (formulation, N) and process."""
-    return build_controller(formulation, n_agents)
+def _derived(structure: Structure) -> AgentController:
+    """Deriving a law costs more than many runs of it."""
+    return build_controller(structure)
+
+
+def structure_of(scenario) -> Structure:
+    """The shape of a scenario's law: what its generated code depends on (values aside)."""
+    agents = scenario.agents
+    targets = [len(a.leader) if a.leader else 1 for a in agents if a.has_target]
+    return Structure(scenario.formulation, len(agents), len(scenario.obstacles), max(targets, default=0),
+                     scenario.max_neighbours, scenario.sensing_radius is not None,
+                     scenario.deadlock_resolution).normalized()
 
 
 def _agent_law(scenario) -> Law:
-    controller = agent_controller(scenario.formulation, scenario.n_agents)
-    agents = scenario.agents
+    structure = structure_of(scenario)
+    controller = agent_controller(structure)
+    agents, L = scenario.agents, structure.n_knots
     mass = np.array([a.mass for a in agents], float)
     buffer = np.array([a.buffer for a in agents], float).reshape(-1, 2)
-    p = agent_parameters(controller.system, mass, buffer, scenario.omega, scenario.zeta)
+    per_agent = {key: np.array([getattr(a, key) for a in agents], float)
+                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range")}
+    path = np.array([padded_knots(a.goal, a.leader, L) for a in agents], float).reshape(len(agents), L, 3)
+    has_target = np.array([a.has_target for a in agents], float)
+    obstacles = scenario.obstacles
+    values = dict(has_target=has_target, path=path, max_speed=per_agent["max_speed"],
+                  relax_time=per_agent["relax_time"], right_hand_angle=scenario.right_hand_angle,
+                  right_hand_range=per_agent["right_hand_range"],
+                  obstacle_center=np.array([o.center for o in obstacles], float),
+                  obstacle_half_size=np.array([o.half_size for o in obstacles], float),
+                  sensing_radius=scenario.sensing_radius or 0.0)
+    p = agent_parameters(controller.system, mass, buffer, scenario.omega, scenario.zeta, **values)
     norm = scenario.formulation in NORM_BASED
+    goal = np.array([a.goal if a.goal is not None else (np.nan, np.nan) for a in agents], float)
     parameters = {
         "duration": scenario.duration, "step": scenario.step, "output_interval": scenario.output_interval,
         "omega": scenario.omega, "zeta": scenario.zeta, "mass": mass, "buffer": buffer,
-        "buffer_shape": "circle" if norm else "rectangle",
-        "radius": buffer.min(axis=1) / 2, "goal": np.full((len(agents), 2), np.nan),
+        "buffer_shape": "circle" if norm else "rectangle", "goal": goal, "has_target": has_target,
+        **per_agent, "max_neighbours": scenario.max_neighbours,
+        "deadlock_resolution": scenario.deadlock_resolution, "right_hand_angle": scenario.right_hand_angle,
+        **({"sensing_radius": scenario.sensing_radius} if scenario.sensing_radius is not None else {}),
+        **({"path": path} if L else {}),
     }
     return Law(controller, p,
                np.array([a.position for a in agents], float).ravel(),
                np.array([a.velocity for a in agents], float).ravel(),
                Layout.agents(len(agents)), scenario.formulation, parameters,
-               ("m^2", "N/m") if norm else ("m", "N"))
+               ("m^2", "N/m") if norm else ("m", "N"), _obstacle_table(obstacles))
+
+
+def _obstacle_table(obstacles) -> dict:
+    """The result file's `obstacles` group (SPEC 5): kind, center, half_size per obstacle."""
+    if not obstacles:
+        return {}
+    return {"kind": [o.kind for o in obstacles], "center": np.array([o.center for o in obstacles], float),
+            "half_size": np.array([o.half_size for o in obstacles], float)}
 
 
 def _system_law(scenario) -> Law:

@@ -73,7 +73,7 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
     bar = reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress)
     writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
                        parameters=law.parameters, layout=law.layout, constraint_names=law.names,
-                       row_units=law.row_units, force=force, version=__version__)
+                       row_units=law.row_units, obstacles=law.obstacles, force=force, version=__version__)
     reached = None
     try:
         with bar, stop_requests() as stop:

@@ -30,11 +30,18 @@ from typing import NoReturn
 import tomli_w
 
 from .formulations import NAMES, NORM_BASED, formulation_name
+from .navigation import DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE
 from .system import System
 
-TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents")
-PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta")
-AGENT_KEYS = ("position", "velocity", "mass", "buffer")
+TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents", "obstacles")
+NAVIGATION_KEYS = ("max_speed", "relax_time", "goal_tolerance", "radius", "right_hand_range")
+"""Agent keys that may also stand in [parameters] as a default for every agent (SPEC 7)."""
+PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta", *NAVIGATION_KEYS, "max_neighbours", "sensing_radius",
+                  "deadlock_resolution", "right_hand_angle")
+AGENT_KEYS = ("position", "velocity", "mass", "buffer", "goal", "leader", *NAVIGATION_KEYS)
+OBSTACLE_KEYS = {"circle": ("kind", "center", "radius"), "rectangle": ("kind", "center", "half_size")}
+MAX_NEIGHBOURS = 8
+"""Default neighbour limit K of the decentralized formulations (SPEC 7)."""
 SYSTEM_TOP_KEYS = ("name", "model", "duration", "step", "output_interval", "initial", "parameters")
 """Top-level keys of a System scenario (SPEC 8): ``formulation`` and ``agents`` have no meaning there."""
 INITIAL_KEYS = ("q", "qd")
@@ -84,12 +91,46 @@ class _Timed:
 
 @dataclass(frozen=True)
 class Agent:
-    """One planar double-integrator robot; buffer is (r_x, r_y), (r, r) for a scalar r."""
+    """One planar double-integrator robot; buffer is (r_x, r_y), (r, r) for a scalar r.
+
+    A target (SPEC 7) is a `goal` or a `leader` path of (t, x, y) knots, never both; `radius`
+    (the body) and `goal_tolerance` are for metrics only. Defaults: max_speed 1 m/s, relax_time
+    0.5 s, radius half and goal_tolerance 0.05 times the smaller buffer extent, right-hand
+    range RIGHT_HAND_RANGE times the larger one.
+    """
 
     position: tuple[float, float]
     velocity: tuple[float, float]
     mass: float
     buffer: tuple[float, float]
+    goal: tuple[float, float] | None = None
+    leader: tuple[tuple[float, float, float], ...] | None = None
+    max_speed: float = 1.0
+    relax_time: float = 0.5
+    goal_tolerance: float | None = None
+    radius: float | None = None
+    right_hand_range: float | None = None
+
+    def __post_init__(self) -> None:
+        small, large = min(self.buffer), max(self.buffer)
+        defaults = {"goal_tolerance": 0.05 * small, "radius": 0.5 * small,
+                    "right_hand_range": RIGHT_HAND_RANGE * large}
+        for key, value in defaults.items():
+            if getattr(self, key) is None:
+                object.__setattr__(self, key, value)
+
+    @property
+    def has_target(self) -> bool:
+        return self.goal is not None or self.leader is not None
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """A static obstacle (SPEC 7): kind "circle" (radius half_size[0]) or "rectangle"."""
+
+    kind: str
+    center: tuple[float, float]
+    half_size: tuple[float, float]
 
 
 @dataclass(frozen=True)
@@ -112,6 +153,11 @@ class Scenario(_Timed):
     rectangular: bool
     source: str
     path: str
+    obstacles: tuple[Obstacle, ...] = ()
+    max_neighbours: int = MAX_NEIGHBOURS
+    sensing_radius: float | None = None
+    deadlock_resolution: str = "none"
+    right_hand_angle: float = RIGHT_HAND_ANGLE
 
     @property
     def n_agents(self) -> int:
@@ -336,10 +382,12 @@ def _build(data: dict, check: _Checker) -> Scenario:
     zeta = check.positive(parameters, "zeta", "parameters.")
     default_mass = check.optional_positive(parameters, "mass", "parameters.")
     default_buffer = check.buffer(parameters, "parameters.", norm_based)
+    defaults = {key: check.optional_positive(parameters, key, "parameters.") for key in NAVIGATION_KEYS}
     agents = tuple(
-        check.agent(entry, f"agents[{index}].", norm_based, default_mass, default_buffer)
+        check.agent(entry, f"agents[{index}].", norm_based, default_mass, default_buffer, defaults)
         for index, entry in enumerate(check.agent_tables(data))
     )
+    neighbours = check.neighbours(parameters)
     tables = [parameters, *data["agents"]]
     return Scenario(
         name=data["name"],
@@ -353,6 +401,8 @@ def _build(data: dict, check: _Checker) -> Scenario:
         rectangular=any(isinstance(table.get("buffer"), (list, tuple)) for table in tables),
         source=tomli_w.dumps(data),
         path="",
+        obstacles=check.obstacles(data, norm_based),
+        **neighbours,
     )
 
 
@@ -580,9 +630,9 @@ class _Checker:
                            "which uses circles; give a radius")
         return (self.positive_value(value[0], f"{key}[0]"), self.positive_value(value[1], f"{key}[1]"))
 
-    def agent(self, entry: dict, prefix: str, norm_based: bool,
-              default_mass: float | None, default_buffer: tuple[float, float] | None) -> Agent:
-        """One [[agents]] table; mass and buffer fall back to the [parameters] defaults."""
+    def agent(self, entry: dict, prefix: str, norm_based: bool, default_mass: float | None,
+              default_buffer: tuple[float, float] | None, defaults: dict[str, float | None]) -> Agent:
+        """One [[agents]] table; mass, buffer and the navigation keys fall back to [parameters]."""
         self.known_keys(entry, AGENT_KEYS, prefix)
         position = self.pair(entry, "position", prefix)
         velocity = self.pair(entry, "velocity", prefix)
@@ -591,7 +641,81 @@ class _Checker:
         for key, value in (("mass", mass), ("buffer", buffer)):
             if value is None:
                 self.fail(f"{prefix}{key}", "missing; set it on the agent or in [parameters]")
-        return Agent(position, velocity, mass, buffer)
+        if "goal" in entry and "leader" in entry:
+            self.fail(f"{prefix}leader", "an agent has at most one target: give goal or leader, not both")
+        goal = self.pair(entry, "goal", prefix) if "goal" in entry else None
+        leader = self.leader(entry["leader"], f"{prefix}leader") if "leader" in entry else None
+        given = {key: self.optional_positive(entry, key, prefix) or defaults[key] for key in NAVIGATION_KEYS}
+        agent = Agent(position, velocity, mass, buffer, goal, leader,
+                      **{k: v for k, v in given.items() if v is not None})
+        if agent.radius > min(buffer):
+            key = f"{prefix}radius" if "radius" in entry else "parameters.radius"
+            self.fail(key, f"the body radius {agent.radius!r} must not exceed the buffer's smaller extent "
+                           f"{min(buffer)!r}")
+        return agent
+
+    def leader(self, value: object, key: str) -> tuple[tuple[float, float, float], ...]:
+        """A virtual leader's path: [[t, x, y], ...], at least one knot, t strictly increasing."""
+        if not isinstance(value, (list, tuple)) or not value:
+            self.fail(key, f"must be an array of knots [[t, x, y], ...], got {_shown(value)}")
+        knots = []
+        for index, knot in enumerate(value):
+            if not isinstance(knot, (list, tuple)) or len(knot) != 3:
+                self.fail(f"{key}[{index}]", f"must be a knot [t, x, y], got {_shown(knot)}")
+            knots.append(tuple(self.number(x, f"{key}[{index}][{k}]") for k, x in enumerate(knot)))
+            if index and not knots[-1][0] > knots[-2][0]:
+                self.fail(f"{key}[{index}][0]", f"knot times must increase strictly, got {knots[-2][0]!r} "
+                                                f"then {knots[-1][0]!r}")
+        return tuple(knots)
+
+    def obstacles(self, data: dict, norm_based: bool) -> tuple[Obstacle, ...]:
+        """The [[obstacles]] tables (SPEC 7); a rectangle needs a component-based formulation."""
+        tables = data.get("obstacles", [])
+        if not isinstance(tables, (list, tuple)) or not all(isinstance(t, dict) for t in tables):
+            self.fail("obstacles", f"must be an array of tables ([[obstacles]]), got {_shown(tables)}")
+        out = []
+        for index, table in enumerate(tables):
+            prefix = f"obstacles[{index}]."
+            kind = table.get("kind")
+            if kind not in OBSTACLE_KEYS:
+                self.fail(f"{prefix}kind", f"must be \"circle\" or \"rectangle\", got {_shown(kind)}")
+            self.known_keys(table, OBSTACLE_KEYS[kind], prefix)
+            center = self.pair(table, "center", prefix)
+            if kind == "circle":
+                radius = self.positive(table, "radius", prefix)
+                out.append(Obstacle(kind, center, (radius, radius)))
+                continue
+            if norm_based:
+                self.fail(f"{prefix}kind", "a rectangle obstacle needs a component-based formulation; "
+                                           "the norm-based ones use circles")
+            half = self.pair(table, "half_size", prefix)
+            for k in range(2):
+                self.positive_value(half[k], f"{prefix}half_size[{k}]")
+            out.append(Obstacle(kind, center, half))
+        return tuple(out)
+
+    def neighbours(self, parameters: dict) -> dict:
+        """max_neighbours, sensing_radius, deadlock_resolution, right_hand_angle of [parameters]."""
+        out = {}
+        if "max_neighbours" in parameters:
+            value = parameters["max_neighbours"]
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                self.fail("parameters.max_neighbours", f"must be an integer >= 1, got {_shown(value)}")
+            out["max_neighbours"] = value
+        if "sensing_radius" in parameters:
+            out["sensing_radius"] = self.positive(parameters, "sensing_radius", "parameters.")
+        if "deadlock_resolution" in parameters:
+            value = parameters["deadlock_resolution"]
+            if value not in DEADLOCK_RESOLUTIONS:
+                accepted = ", ".join(f'"{v}"' for v in DEADLOCK_RESOLUTIONS)
+                self.fail("parameters.deadlock_resolution", f"must be one of {accepted}, got {_shown(value)}")
+            out["deadlock_resolution"] = value
+        if "right_hand_angle" in parameters:
+            angle = self.positive(parameters, "right_hand_angle", "parameters.")
+            if angle >= 180:
+                self.fail("parameters.right_hand_angle", f"must be below 180 degrees, got {angle!r}")
+            out["right_hand_angle"] = angle
+        return out
 
     def table(self, data: dict, key: str) -> dict:
         table = data.get(key, {})

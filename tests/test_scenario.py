@@ -160,7 +160,7 @@ def test_missing_formulation_given_by_argument(tmp_path):
 @pytest.mark.parametrize("old, new, key", [
     ("step = 0.005\n", "step = 0.005\nspeed = 3\n", "speed"),
     ("zeta = 0.5\n", "zeta = 0.5\nomgea = 2\n", "parameters.omgea"),
-    ("velocity = [10.0, 0.0]\n", "velocity = [10.0, 0.0]\nradius = 3\n", "agents[0].radius"),
+    ("velocity = [10.0, 0.0]\n", "velocity = [10.0, 0.0]\nbody = 3\n", "agents[0].body"),
     ("velocity = [-10.0, 0.0]\n", "velocity = [-10.0, 0.0]\nzeta = 3\n", "agents[1].zeta"),
 ])
 def test_unknown_keys_at_each_level(tmp_path, old, new, key):

@@ -17,6 +17,7 @@ rebuilds.
 from __future__ import annotations
 
 import casadi as ca
+import numpy as np
 
 from ..laws import Law
 from .contract import MODEL_INPUTS, MODEL_OUTPUTS, ModelInfo, Variable
@@ -30,9 +31,9 @@ def _model_function(identifier: str, inputs: list, outputs: list) -> ca.Function
     return ca.Function(f"{identifier}_model", inputs, [ca.densify(o) for o in outputs], names_in, names_out)
 
 
-def _positive(law: Law, n_law: int) -> tuple[int, ...]:
-    """Agents' parameters (mass, buffer, omega, zeta) must all be > 0; a System's are its own."""
-    return tuple(range(n_law)) if law.is_agents else ()
+def _positive(law: Law, slices: dict[str, slice]) -> tuple[int, ...]:
+    """The parameters the FMU refuses unless > 0 (variables.Naming.positive)."""
+    return naming(law.is_agents).positive(slices)
 
 
 def _describe(law: Law, what: str) -> str:
@@ -73,7 +74,7 @@ def closed_loop(law: Law, kind: str, identifier: str, generator: str) -> tuple[M
     n_law = len(params)
     info = ModelInfo(
         identifier=identifier, kind=kind, description=_describe(law, "closed loop"),
-        parameters=tuple(params + initial), positive=_positive(law, n_law),
+        parameters=tuple(params + initial), positive=_positive(law, s.parameter_slices()),
         states=tuple(names.states(n)), state_start=tuple(range(n_law, n_law + 2 * n)) + (-1,),
         inputs=(), outputs=tuple(names.forces(n) + row_outputs(law.names)),
         n_event_indicators=int(z.numel()), generator=generator, n_relations=n_relations)
@@ -95,42 +96,49 @@ def controller_only(law: Law, identifier: str, generator: str) -> tuple[ModelInf
     info = ModelInfo(
         identifier=identifier, kind="controller",
         description=_describe(law, "the controller alone: measured states in, forces out"),
-        parameters=tuple(params), positive=_positive(law, len(params)), states=(), state_start=(),
+        parameters=tuple(params), positive=_positive(law, controller.system.parameter_slices()),
+        states=(), state_start=(),
         inputs=tuple(measured), outputs=tuple(names.forces(n) + row_outputs(law.names)),
         n_event_indicators=0, generator=generator)
     return info, function
 
 
 def plant(law: Law, identifier: str, generator: str) -> tuple[ModelInfo, ca.Function]:
-    """The system's dynamics M(q) qdd = f(q, qd, t) + u, u the control force from a controller.
+    """The system's dynamics under the controller's forces, states [q, qd, E], E the work of u_c.
 
-    Only the parameters that M or f depend on are the plant's (an agent plant takes the masses,
-    not the buffers or the oscillator's omega and zeta).
+    A user's System: M(q) qdd = f(q, qd, t) + u_c; its applied force is physics (gravity), so
+    the plant computes it from its own, true state. Agents: M qdd = u_f + u_c; their applied
+    force is the navigation command, computed by the controller from what it measures (SPEC 9),
+    so it is an input like the control force and cannot be dropped on the way.
+    Only the parameters that M (or a System's f) depends on are the plant's (an agent plant
+    takes the masses, not the buffers or the oscillator's omega and zeta).
     """
     s, n, names = law.controller.system, law.n, naming(law.is_agents)
-    slices = {name: sl for name, sl in s.parameter_slices().items()
-              if ca.depends_on(ca.vertcat(ca.vec(s.mass_matrix), s.forces), s.p[sl])}
-    params = names.parameters(slices, law.p)
-    p_own = ca.SX.sym("p", len(params))
-    p_full = ca.SX(s.p)
-    k = 0
-    for sl in slices.values():  # the plant's parameters in place, the rest at the law's values
-        p_full[sl] = p_own[k:k + sl.stop - sl.start]
+    physics = s.mass_matrix if law.is_agents else ca.vertcat(ca.vec(s.mass_matrix), s.forces)
+    slices = {name: sl for name, sl in s.parameter_slices().items() if ca.depends_on(physics, s.p[sl])}
+    own, k = {}, 0  # the plant's parameters, renumbered in its own vector
+    for name, sl in slices.items():
+        own[name] = slice(k, k + sl.stop - sl.start)
         k += sl.stop - sl.start
-    for i in range(s.p.numel()):
-        if not any(sl.start <= i < sl.stop for sl in slices.values()):
-            p_full[i] = float(law.p[i])
+    values = np.concatenate([law.p[sl] for sl in slices.values()]) if slices else np.zeros(0)
+    params = names.parameters(own, values)
+    p_own = ca.SX.sym("p", len(params))
+    p_full = ca.SX(ca.DM(law.p))  # the law's values where the plant has no parameter of its own
+    for name, sl in slices.items():
+        p_full[sl] = p_own[own[name]]
     p_init, t = ca.SX.sym("p_init", 2 * n), ca.SX.sym("t")
-    x, u = ca.SX.sym("x", 2 * n + 1), ca.SX.sym("u", n)
-    q, qd = x[:n], x[n:2 * n]
+    x, u = ca.SX.sym("x", 2 * n + 1), ca.SX.sym("u", 2 * n if law.is_agents else n)
+    q, qd, u_c = x[:n], x[n:2 * n], u[:n]
     M, f = ca.substitute([s.mass_matrix, s.forces], [s.q, s.qd, s.t, s.p], [q, qd, t, p_full])
-    dx = ca.vertcat(qd, ca.solve(M, f + u), ca.dot(u, qd))
+    if law.is_agents:
+        f = u[n:]
+    dx = ca.vertcat(qd, ca.solve(M, f + u_c), ca.dot(u_c, qd))
     function = _model_function(identifier, [ca.vertcat(p_own, p_init), t, x, u], [dx, ca.SX(0, 1), ca.SX(0, 1)])
     initial = names.initial_state(law.q0, law.qd0)
     info = ModelInfo(
         identifier=identifier, kind="cs", description=_describe(law, "the plant alone: control forces in"),
-        parameters=tuple(params + initial), positive=_positive(law, len(params)),
+        parameters=tuple(params + initial), positive=_positive(law, own),
         states=tuple(names.states(n)), state_start=tuple(range(len(params), len(params) + 2 * n)) + (-1,),
-        inputs=tuple(names.control_force(i) for i in range(n)), outputs=(),
+        inputs=tuple(names.forces(n) if law.is_agents else [names.control_force(i) for i in range(n)]), outputs=(),
         n_event_indicators=0, generator=generator)
     return info, function

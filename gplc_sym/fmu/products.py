@@ -19,7 +19,7 @@ import casadi as ca
 
 from .. import __version__
 from ..codegen import generate_bundle
-from ..formulations import NAMES as FORMULATIONS
+from ..formulations import NAMES as FORMULATIONS, Structure
 from ..progress import progress
 from ..laws import Law, agent_controller, controller_law, law_of, neutral
 from . import models
@@ -86,18 +86,18 @@ def cached_fmu(law: Law, kind: str, step: float = 0.005) -> Path:
     regenerate C to find its FMU.
     """
     if law.is_agents:
-        return _cached_agent_fmu(law.formulation, law.layout.n_agents, kind, step, str(cache_dir()))
+        return _cached_agent_fmu(law.controller.structure, kind, step, str(cache_dir()))
     return cached_build(*model_for(neutral(law), kind), step=step)
 
 
 @lru_cache(maxsize=None)
-def _cached_agent_fmu(formulation: str, n_agents: int, kind: str, step: float, directory: str) -> Path:
-    return cached_build(*model_for(agent_law(formulation, n_agents), kind), step=step)
+def _cached_agent_fmu(structure: Structure, kind: str, step: float, directory: str) -> Path:
+    return cached_build(*model_for(agent_law(structure), kind), step=step)
 
 
-def agent_law(formulation: str, n_agents: int) -> Law:
-    """The neutral law of N agents of a formulation (the paper's defaults)."""
-    return controller_law(agent_controller(formulation, n_agents))
+def agent_law(structure: Structure | str, n_agents: int | None = None) -> Law:
+    """The neutral law of N agents of a Structure or formulation (the paper's defaults)."""
+    return controller_law(agent_controller(structure, n_agents))
 
 
 class FMUExistsError(FileExistsError):

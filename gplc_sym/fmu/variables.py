@@ -92,26 +92,60 @@ class Naming:
 
     def parameters(self, slices: dict[str, slice], p: np.ndarray) -> list[Variable]:
         """The law's parameters as FMU variables, in the order of the stacked vector p."""
+        n_agents = slices["mass"].stop - slices["mass"].start if self.agents and "mass" in slices else 0
         out = []
         for name, sl in slices.items():
             values = p[sl]
-            out += [self._parameter(name, k, len(values), float(v)) for k, v in enumerate(values)]
+            out += [self._parameter(name, k, len(values), n_agents, float(v)) for k, v in enumerate(values)]
         return out
 
-    def _parameter(self, name: str, k: int, size: int, start: float) -> Variable:
-        if self.agents and name == "mass":
-            return Variable(f"agent[{k}].mass", f"mass of agent {k}", "kg", start)
-        if self.agents and name == "buffer":
-            a, axis = k // 2, "xy"[k % 2]
-            return Variable(f"agent[{a}].buffer_{axis}",
-                            f"buffer half-size along {axis} (radius for norm-based) of agent {a}", "m", start)
-        if self.agents and name in AGENT_SCALARS:
-            return Variable(name, AGENT_SCALARS[name][0], AGENT_SCALARS[name][1], start)
-        return Variable(name if size == 1 else f"{name}[{k}]", f"parameter {name}", None, start)
+    def positive(self, slices: dict[str, slice]) -> tuple[int, ...]:
+        """Indices (in the stacked p) of the parameters that must be > 0: an agent's physical
+        sizes and rates; a user's System declares none (its parameters are its own business)."""
+        if not self.agents:
+            return ()
+        return tuple(i for name, sl in slices.items() if name in POSITIVE for i in range(sl.start, sl.stop))
+
+    def _parameter(self, name: str, k: int, size: int, n_agents: int, start: float) -> Variable:
+        if not self.agents or name not in AGENT_PARAMETERS:
+            return Variable(name if size == 1 else f"{name}[{k}]", f"parameter {name}", None, start)
+        description, unit = AGENT_PARAMETERS[name]
+        return Variable(_agent_parameter_name(name, k, size, n_agents), description, unit, start)
 
 
-AGENT_SCALARS = {"omega": ("natural frequency of the constraint oscillator", "rad/s"),
-                 "zeta": ("damping ratio of the constraint oscillator", None)}
+def _agent_parameter_name(name: str, k: int, size: int, n_agents: int) -> str:
+    """agent[a].mass, agent[a].buffer_x, agent[a].path[j].t, obstacle[m].x, omega, ..."""
+    if name == "buffer":
+        return f"agent[{k // 2}].buffer_{'xy'[k % 2]}"
+    if name == "path":  # per agent L knots (t, x, y), knot-major
+        knots = size // (3 * n_agents)
+        return f"agent[{k // (3 * knots)}].path[{(k // 3) % knots}].{'txy'[k % 3]}"
+    if name in ("obstacle_center", "obstacle_half_size"):
+        fields = ("x", "y") if name == "obstacle_center" else ("half_x", "half_y")
+        return f"obstacle[{k // 2}].{fields[k % 2]}"
+    if name in SCALAR_PARAMETERS:
+        return name
+    return f"agent[{k}].{name}"
+
+
+AGENT_PARAMETERS = {  # name in the agent System: (description, unit)
+    "mass": ("mass of the agent", "kg"),
+    "buffer": ("buffer half-size along an axis (radius for norm-based formulations)", "m"),
+    "omega": ("natural frequency of the constraint oscillator", "rad/s"),
+    "zeta": ("damping ratio of the constraint oscillator", None),
+    "has_target": ("1 when the agent has a goal or a leader", None),
+    "path": ("knot of the agent's target path: time, x or y", None),
+    "max_speed": ("largest preferred speed", "m/s"),
+    "relax_time": ("relaxation time of the navigation force", "s"),
+    "right_hand_angle": ("largest right-hand turn of the preferred velocity", "deg"),
+    "right_hand_range": ("reach of the right-hand rule", "m"),
+    "obstacle_center": ("centre of the obstacle", "m"),
+    "obstacle_half_size": ("half-size of the obstacle (a circle's radius in half_x)", "m"),
+    "sensing_radius": ("distance within which a decentralized agent sees others", "m"),
+}
+SCALAR_PARAMETERS = ("omega", "zeta", "right_hand_angle", "sensing_radius")
+POSITIVE = ("mass", "buffer", "omega", "zeta", "max_speed", "relax_time", "right_hand_angle", "right_hand_range",
+            "obstacle_half_size", "sensing_radius")
 AGENTS, SYSTEM = Naming(True), Naming(False)
 
 

@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{fab52247-a631-5b1f-92eb-8731c6fd9443}"
+#define MODEL_GUID "{8345ef84-4a26-54b8-959d-e64dd60ff6f6}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{2d3c9ae1-e101-5fe3-9aed-9f8fbe3cc27b}"
+#define MODEL_GUID "{694a2d7d-e099-5892-bad6-7fd11b92312c}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

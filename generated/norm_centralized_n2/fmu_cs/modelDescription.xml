@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{2d3c9ae1-e101-5fe3-9aed-9f8fbe3cc27b}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 bd9d8da8d340844c76a60585e5b804c22b8bc325821567ff956b7e1ac7d8f919" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{694a2d7d-e099-5892-bad6-7fd11b92312c}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 bd9d8da8d340844c76a60585e5b804c22b8bc325821567ff956b7e1ac7d8f919" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -21,22 +21,22 @@
   </LogCategories>
   <DefaultExperiment startTime="0.0" stepSize="0.005" />
   <ModelVariables>
-    <ScalarVariable name="agent[0].mass" valueReference="0" description="mass of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].mass" valueReference="0" description="mass of the agent" causality="parameter" variability="fixed" initial="exact">
       <Real start="10.0" unit="kg" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].mass" valueReference="1" description="mass of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].mass" valueReference="1" description="mass of the agent" causality="parameter" variability="fixed" initial="exact">
       <Real start="10.0" unit="kg" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].buffer_x" valueReference="2" description="buffer half-size along x (radius for norm-based) of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].buffer_x" valueReference="2" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].buffer_y" valueReference="3" description="buffer half-size along y (radius for norm-based) of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].buffer_y" valueReference="3" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].buffer_x" valueReference="4" description="buffer half-size along x (radius for norm-based) of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].buffer_x" valueReference="4" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].buffer_y" valueReference="5" description="buffer half-size along y (radius for norm-based) of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].buffer_y" valueReference="5" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
     <ScalarVariable name="omega" valueReference="6" description="natural frequency of the constraint oscillator" causality="parameter" variability="fixed" initial="exact">

@@ -6,7 +6,7 @@
 #include "gplc_norm_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_decentralized_n2_cs"
-#define MODEL_GUID "{b2b87433-736c-5e23-9ea9-047cde8e69a5}"
+#define MODEL_GUID "{89c75c62-ec92-50d5-a355-d9ce5cf3700a}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{b2b87433-736c-5e23-9ea9-047cde8e69a5}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 44b922a0a420d225451c10f7760685cddd4a61a7a7e750810b90df2a7426d3a1" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{89c75c62-ec92-50d5-a355-d9ce5cf3700a}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 44b922a0a420d225451c10f7760685cddd4a61a7a7e750810b90df2a7426d3a1" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
@@ -21,22 +21,22 @@
   </LogCategories>
   <DefaultExperiment startTime="0.0" stepSize="0.005" />
   <ModelVariables>
-    <ScalarVariable name="agent[0].mass" valueReference="0" description="mass of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].mass" valueReference="0" description="mass of the agent" causality="parameter" variability="fixed" initial="exact">
       <Real start="10.0" unit="kg" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].mass" valueReference="1" description="mass of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].mass" valueReference="1" description="mass of the agent" causality="parameter" variability="fixed" initial="exact">
       <Real start="10.0" unit="kg" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].buffer_x" valueReference="2" description="buffer half-size along x (radius for norm-based) of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].buffer_x" valueReference="2" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[0].buffer_y" valueReference="3" description="buffer half-size along y (radius for norm-based) of agent 0" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[0].buffer_y" valueReference="3" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].buffer_x" valueReference="4" description="buffer half-size along x (radius for norm-based) of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].buffer_x" valueReference="4" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
-    <ScalarVariable name="agent[1].buffer_y" valueReference="5" description="buffer half-size along y (radius for norm-based) of agent 1" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="agent[1].buffer_y" valueReference="5" description="buffer half-size along an axis (radius for norm-based formulations)" causality="parameter" variability="fixed" initial="exact">
       <Real start="6.0" unit="m" />
     </ScalarVariable>
     <ScalarVariable name="omega" valueReference="6" description="natural frequency of the constraint oscillator" causality="parameter" variability="fixed" initial="exact">
