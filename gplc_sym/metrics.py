@@ -264,7 +264,7 @@ def metrics_of(run: Any, source: str | None = None) -> dict:
     tolerance = _parameter(parameters, "goal_tolerance", DEFAULT_TOLERANCE_FACTOR * extent)
     goal = _parameter(parameters, "goal", np.full((n_agents, 2), np.nan))
     return measures(run.time, position, radius, goal, tolerance,
-                    obstacles=[_as_obstacle(o) for o in (getattr(run, "obstacles", None) or [])],
+                    obstacles=_obstacles(getattr(run, "obstacles", None)),
                     regularized=getattr(run, "regularized", None),
                     dropped_count=getattr(run, "dropped_count", None),
                     complete=bool(run.attrs.get("complete", False)))
@@ -274,6 +274,17 @@ def _parameter(parameters: dict, key: str, default: np.ndarray) -> np.ndarray:
     """A per-agent parameter, or its SPEC default when the file predates it."""
     value = parameters.get(key)
     return default if value is None else np.asarray(value, dtype=float)
+
+
+def _obstacles(table: Any) -> list[Obstacle]:
+    """Obstacles from a result file's `obstacles` group (a dict of per-obstacle arrays kind,
+    center, half_size, as results.read_run gives it) or from a list of obstacles."""
+    if not table:
+        return []
+    if isinstance(table, dict) and "kind" in table:
+        return [Obstacle(str(k.decode() if isinstance(k, bytes) else k), c, h)
+                for k, c, h in zip(table["kind"], table["center"], table["half_size"])]
+    return [_as_obstacle(o) for o in table]
 
 
 def _as_obstacle(item: Any) -> Obstacle:
