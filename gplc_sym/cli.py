@@ -15,6 +15,7 @@ import os
 import sys
 import time
 import traceback
+import warnings
 from pathlib import Path
 
 from . import __version__
@@ -111,15 +112,44 @@ def _writable(out: Path, force: bool, what: str) -> None:
 
 
 def cmd_simulate(args) -> int:
+    from .laws import stiffness_warnings
+    from .results import read_run
     from .run import run_scenario
     scenario = load_scenario(args.scenario, args.formulation, args.set or ())
     out = Path(args.out) if args.out else Path(output_file_name(scenario.name, scenario.formulation, args.backend))
     _writable(out, args.force, "result")
+    for message in stiffness_warnings(scenario):
+        _warn(message)
     start = time.perf_counter()
     run_scenario(scenario, out, args.backend, force=args.force, progress=True)
     print(f"{out}: {scenario.name}, {scenario.formulation}, {_describe(scenario)}, "
           f"{scenario.n_steps} steps, backend {args.backend}, {time.perf_counter() - start:.2f} s")
+    regularized = read_run(out).regularized
+    if regularized is not None and regularized.any():
+        _warn(f"{out}: the law regularized in {int(regularized.sum())} of {regularized.size} samples "
+              "(dependent or conflicting active rows: the step is the least-squares compromise; "
+              "see the dataset `regularized`)")
     return 0
+
+
+def cmd_metrics(args) -> int:
+    from .metrics import format_metrics, metrics_of
+    run = _read_run(args.run)
+    try:
+        measured = metrics_of(run, source=args.run)
+    except ValueError as exc:
+        raise BadInput(str(exc)) from None
+    print(json.dumps(measured) if args.json else format_metrics(measured))
+    return 0
+
+
+def _warn(message: str) -> None:
+    print(f"gplc: warning: {message}", file=sys.stderr)
+
+
+def _show_warning(message, category, filename, lineno, file=None, line=None) -> None:
+    """Library warnings (an incomplete run file ...) as one plain line, like every message."""
+    _warn(str(message))
 
 
 def cmd_build(args) -> int:
@@ -175,10 +205,20 @@ def cmd_plot(args) -> int:
         raise BadInput(f"--out {args.out}: an animation shows one run; give one RUN.h5, got {len(args.runs)}")
     _writable(out, args.force, "figure")
     runs = [_read_run(path) for path in args.runs]
-    if suffix == ".gif" and not runs[0].layout.is_agents:
-        raise BadInput(f"{args.runs[0]}: a run of a System (SPEC 8) has no robots to animate; "
-                       f"plot it to .png, .svg or .pdf")
-    _replace_when_done(out, lambda temporary: _draw(runs, args.runs, temporary))
+    for path, run in zip(args.runs, runs):
+        if len(run.time) == 0:
+            raise BadInput(f"{path}: the run has no samples to plot")
+    if len({run.layout.is_agents for run in runs}) > 1:
+        systems = [path for path, run in zip(args.runs, runs) if not run.layout.is_agents]
+        raise BadInput(f"{', '.join(systems)}: a System run (SPEC 8) cannot share a figure with agent runs; "
+                       f"plot them separately")
+    from . import plots
+    if suffix == ".gif":  # agents in the plane, or a System's coordinates with a moving time cursor
+        frames, fps = plots.gif_timing(runs[0])
+        draw = lambda temporary: plots.animate_run(runs[0], Path(args.runs[0]).name, temporary, frames, fps)
+    else:
+        draw = lambda temporary: plots.runs_figure(runs, temporary)
+    _replace_when_done(out, draw)
     print(out)
     return 0
 
@@ -262,6 +302,11 @@ def parser() -> argparse.ArgumentParser:
     r.add_argument("--force", action="store_true", help="replace the files of an earlier reproduction")
     r.set_defaults(func=cmd_paper)
 
+    m = sub.add_parser("metrics", help="measures of an agent run: distances, collisions, arrivals, makespan")
+    m.add_argument("run", metavar="RUN.h5", help="result file (HDF5)")
+    m.add_argument("--json", action="store_true", help="print one JSON object (default: text)")
+    m.set_defaults(func=cmd_metrics)
+
     g = sub.add_parser("plot", help="plot trajectories, energy and control forces of run files, or animate one")
     g.add_argument("runs", nargs="+", metavar="RUN.h5", help="result files (HDF5)")
     g.add_argument("--out", required=True, metavar="FIGURE",
@@ -273,6 +318,7 @@ def parser() -> argparse.ArgumentParser:
 
 def main(argv: list[str] | None = None) -> int:
     prog = "gplc"
+    warnings.showwarning = _show_warning
     try:
         try:
             args = parser().parse_args(argv)

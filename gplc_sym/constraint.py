@@ -61,6 +61,9 @@ def stabilized_row(con: Constraint, q: ca.SX, qd: ca.SX, t: ca.SX) -> Row:
     g = con.g
     if ca.depends_on(g, qd):
         raise ValueError(f"constraint {con.name!r}: g must depend on q and t only, not on velocities")
+    if ca.depends_on(ca.SX(con.c), ca.vertcat(q, qd, t)):
+        raise ValueError(f"constraint {con.name!r}: the threshold c must be a constant (numbers or parameters); "
+                         "move what depends on q or t into g, e.g. g = x - v t == 0, not g = x == v t")
     A = ca.jacobian(g, q)
     g_dot = ca.mtimes(A, qd) + ca.jacobian(g, t)
     b_hat = (-ca.mtimes(ca.jacobian(g_dot, q), qd) - ca.jacobian(g_dot, t)

@@ -9,9 +9,11 @@ so an agent run is only the instance of the general path that has agents.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import lru_cache
 
+import casadi as ca
 import numpy as np
 
 from .formulations import NORM_BASED, AgentController, Structure, agent_parameters, build_controller
@@ -150,3 +152,41 @@ def controller_law(controller: AgentController | Controller) -> Law:
     zero = np.zeros(system.n)
     return Law(controller, system.parameter_vector(), zero, zero, layout,
                formulation or f"system:{system.name}", {}, ("", ""))
+
+
+RK4_STABLE = 2.5
+"""Largest h |lambda| the fixed-step RK4 is trusted with: its stability interval ends at 2.79 on
+the real axis and about 2.83 on the imaginary one; beyond, the run grows without bound."""
+
+
+def stiffness_warnings(scenario) -> list[str]:
+    """Warnings for a step too large for RK4 on the law's fastest oscillators (SPEC 3).
+
+    An active row behaves as g'' + 2 zeta omega g' + omega^2 g = 0, whose fastest rate is omega
+    (zeta < 1) or omega (zeta + sqrt(zeta^2 - 1)); a navigation force relaxes at 1 / relax_time.
+    """
+    h, found = scenario.step, []
+    for label, omega, zeta in _oscillators(scenario):
+        rate = omega * (zeta + math.sqrt(zeta * zeta - 1) if zeta > 1 else 1.0)
+        if h * rate > RK4_STABLE:
+            found.append(f"{label}: step * rate = {scenario.step:g} s * {rate:.4g} 1/s = {h * rate:.3g} is beyond "
+                         f"RK4's stable range (about {RK4_STABLE}); the run will not follow the law. "
+                         f"Use step <= {RK4_STABLE / rate:.3g} s or a smaller omega")
+    relax = [a.relax_time for a in getattr(scenario, "agents", ()) if a.has_target]
+    if relax and h / min(relax) > RK4_STABLE:
+        found.append(f"relax_time {min(relax):g} s is below step / {RK4_STABLE} = {h / RK4_STABLE:.3g} s: "
+                     f"the navigation force is unstable under RK4")
+    return found
+
+
+def _oscillators(scenario) -> list[tuple[str, float, float]]:
+    """(label, omega, zeta) of every constraint of the scenario, evaluated at its parameters."""
+    if getattr(scenario, "system", None) is None:
+        return [("omega, zeta", scenario.omega, scenario.zeta)]
+    system = scenario.system
+    p = system.parameter_vector(scenario.parameters)
+    out = []
+    for con in system.constraints:
+        values = ca.Function("oscillator", [system.p], [ca.SX(con.omega), ca.SX(con.zeta)])(p)
+        out.append((f"constraint {con.name!r}", float(values[0]), float(values[1])))
+    return out

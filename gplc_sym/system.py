@@ -15,6 +15,11 @@ import numpy as np
 from .constraint import Constraint, Row, stabilized_row
 
 
+RESERVED = frozenset({"step", "energy", "active_count", "regularized", "dropped_count",
+                      "q", "qd", "q0", "qd0", "f", "f_c", "constraint"})
+"""Names of the FMU variables every System model has (fmu/variables.py): no parameter may take one."""
+
+
 class System:
     """Coordinates q (n), velocities qd, time t, named parameters, M(q, t), f(q, qd, t), constraints."""
 
@@ -38,6 +43,9 @@ class System:
         """Declare a named parameter (scalar or vector) and return its symbol."""
         if name in self._parameters:
             raise ValueError(f"system {self.name!r}: parameter {name!r} declared twice")
+        if name in RESERVED:
+            raise ValueError(f"system {self.name!r}: parameter name {name!r} is taken by the FMU's own variables "
+                             f"({', '.join(sorted(RESERVED))}); choose another")
         value = np.atleast_1d(np.asarray(default, dtype=float)).ravel()
         sym = ca.SX.sym(name, value.size)
         self._parameters[name] = (sym, value)
