@@ -105,13 +105,14 @@ class FMUExistsError(FileExistsError):
 
 
 def build_for_scenario(scenario, kind: str, out_dir: Path, force: bool = False) -> Path:
-    """`gplc build`: the FMU of `kind` for the scenario, its values as defaults, in out_dir."""
+    """`gplc build`: the FMU of `kind` for the scenario, its values as defaults (the duration as the
+    DefaultExperiment's stopTime, so an importer runs the scenario's time), in out_dir."""
     info, functions = model_for(law_of(scenario), kind)
     out = Path(out_dir) / f"{info.identifier}.fmu"
     if out.exists() and not force:
         raise FMUExistsError(f"{out}: exists; pass --force to overwrite it")
     out.parent.mkdir(parents=True, exist_ok=True)
-    return build_fmu(info, functions, out, step=scenario.step)
+    return build_fmu(info, functions, out, step=scenario.step, stop_time=scenario.duration)
 
 
 GENERATED = Path(__file__).resolve().parents[2] / "generated"
