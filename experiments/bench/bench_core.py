@@ -13,10 +13,10 @@ import time
 import numpy as np
 
 from gplc_sym.formulations import build_controller
-from gplc_sym.run import python_samples
+from gplc_sym.run import samples_for
 from gplc_sym.formulations import NAMES as FORMULATIONS
 from gplc_sym.scenario import load_scenario
-from gplc_sym.simulate import Samples
+from gplc_sym.record import Samples
 
 from pathlib import Path
 
@@ -41,7 +41,7 @@ def step_call_us(formulation: str, calls: int = 2000) -> float:
 
 def paper_case_s(formulation: str) -> float:
     scenario = load_scenario(PAPER, formulation)
-    return best_of(lambda: Samples.concatenate(list(python_samples(scenario)[1])), repeat=3)
+    return best_of(lambda: Samples.concatenate(samples_for(scenario, "python")[1]), repeat=3)
 
 
 def build_s(formulation: str, n_agents: int) -> float:

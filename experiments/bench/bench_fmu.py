@@ -43,12 +43,12 @@ from gplc_sym.codegen import generate_bundle
 from gplc_sym.formulations import AgentController, build_controller
 from gplc_sym.fmu import compile_flags, products
 from gplc_sym.fmu.package import build_fmu
-from gplc_sym.fmu.simulate import fmu_samples
 from gplc_sym.kkt import kkt_step_numpy
-from gplc_sym.run import controller_for, python_samples, scenario_parameters
+from gplc_sym.laws import law_of
+from gplc_sym.run import samples_for
 from gplc_sym.formulations import NAMES as FORMULATIONS
 from gplc_sym.scenario import load_scenario
-from gplc_sym.simulate import Samples
+from gplc_sym.record import Samples
 
 HERE = Path(__file__).resolve().parent
 PAPER = HERE.parent / "paper" / "headon.toml"
@@ -57,9 +57,9 @@ TARGETS = {"c_step_ns": 1000.0, "c_vs_casadi": 50.0, "fmu_vs_python": 20.0, "bui
 
 def trajectory_states(scenario) -> tuple[Samples, np.ndarray]:
     """The Python reference run and its states, one row [q, qd] per sample."""
-    run = Samples.concatenate(list(python_samples(scenario)[1]))
+    run = Samples.concatenate(samples_for(scenario, "python")[1])
     k = len(run.time)
-    return run, np.hstack([run.position.reshape(k, -1), run.velocity.reshape(k, -1)])
+    return run, np.hstack([run.q, run.qd])
 
 
 def casadi_sums(controller: AgentController, p: np.ndarray, states: np.ndarray) -> tuple[np.ndarray, float]:
@@ -161,18 +161,18 @@ def numpy_twin_us(formulation: str, p: np.ndarray, states: np.ndarray, casadi_qd
 def paper_case_s(scenario, repeats: int) -> dict:
     """The whole paper case: fmu-cs (first run: build + extract + run; then reused) and python."""
     start = time.perf_counter()
-    Samples.concatenate(list(fmu_samples(scenario, "fmu-cs")[1]))
+    Samples.concatenate(samples_for(scenario, "fmu-cs")[1])
     first = time.perf_counter() - start
     # A run takes ~20 ms, so a neighbour's burst spoils single ones: more repeats, same cost.
-    fmu = best_of(lambda: Samples.concatenate(list(fmu_samples(scenario, "fmu-cs")[1])), 4 * repeats)
-    python = best_of(lambda: Samples.concatenate(list(python_samples(scenario)[1])), max(1, repeats // 2))
+    fmu = best_of(lambda: Samples.concatenate(samples_for(scenario, "fmu-cs")[1]), 4 * repeats)
+    python = best_of(lambda: Samples.concatenate(samples_for(scenario, "python")[1]), max(1, repeats // 2))
     return {"fmu_cs_s": fmu, "fmu_cs_first_run_s": first, "python_s": python}
 
 
 def build_s(formulation: str, workdir: Path) -> dict:
     """products.model_for + package.build_fmu of the cs FMU, into a fresh directory."""
     start = time.perf_counter()
-    info, functions = products.model_for(formulation, 2, "cs")
+    info, functions = products.model_for(products.agent_law(formulation, 2), "cs")
     middle = time.perf_counter()
     build_fmu(info, functions, workdir / f"{info.identifier}.fmu")
     end = time.perf_counter()
@@ -181,8 +181,8 @@ def build_s(formulation: str, workdir: Path) -> dict:
 
 def measure(formulation: str, calls: int, repeats: int, workdir: Path) -> dict:
     scenario = load_scenario(PAPER, formulation)
-    controller = controller_for(scenario)
-    p = scenario_parameters(controller, scenario)
+    law = law_of(scenario)
+    controller, p = law.controller, law.p
     _, states = trajectory_states(scenario)
     casadi_qdd, checksum = casadi_sums(controller, p, states)
     row = {"states": len(states), "active_fraction": float(np.mean([controller(x[:4], x[4:], 0.0, p).active.sum() > 0
