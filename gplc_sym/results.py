@@ -52,6 +52,10 @@ class Interrupted(Exception):
     """The run was asked to stop (SIGINT or SIGTERM); what it computed is kept as a partial file."""
 
 
+PLAIN_FIELDS = ("time", "q", "qd", "energy", "active_count", "regularized", "dropped_count")
+"""Fields a Run gives as the samples hold them (the coordinates' fields are reshaped for agents)."""
+
+
 class IncompleteRunWarning(UserWarning):
     """A result file whose run did not finish: its samples stop early."""
 
@@ -325,17 +329,11 @@ class Run:
             return None
         return data.reshape(len(data), self.layout.n_agents, 2) if self.layout.is_agents else data
 
-    @property
-    def time(self) -> np.ndarray:
-        return self.samples.time
-
-    @property
-    def q(self) -> np.ndarray:
-        return self.samples.q
-
-    @property
-    def qd(self) -> np.ndarray:
-        return self.samples.qd
+    def __getattr__(self, name: str):
+        """time, q, qd, energy, active_count, regularized, dropped_count: the samples' own fields."""
+        if name in PLAIN_FIELDS:
+            return getattr(self.samples, name)
+        raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
 
     @property
     def position(self) -> np.ndarray:
@@ -358,33 +356,12 @@ class Run:
     def applied_force(self) -> np.ndarray | None:
         return self._coords(self.samples.applied_force)
 
-    @property
-    def energy(self) -> np.ndarray:
-        return self.samples.energy
+    def _rows(self, name: str) -> np.ndarray | None:
+        return getattr(self.samples, name) if self.constraint_names is not None else None
 
-    @property
-    def active_count(self) -> np.ndarray:
-        return self.samples.active_count
-
-    @property
-    def regularized(self) -> np.ndarray | None:
-        return self.samples.regularized
-
-    @property
-    def dropped_count(self) -> np.ndarray | None:
-        return self.samples.dropped_count
-
-    @property
-    def constraint_value(self) -> np.ndarray | None:
-        return self.samples.value if self.constraint_names is not None else None
-
-    @property
-    def constraint_multiplier(self) -> np.ndarray | None:
-        return self.samples.multiplier if self.constraint_names is not None else None
-
-    @property
-    def constraint_active(self) -> np.ndarray | None:
-        return self.samples.active if self.constraint_names is not None else None
+    constraint_value = property(lambda self: self._rows("value"))
+    constraint_multiplier = property(lambda self: self._rows("multiplier"))
+    constraint_active = property(lambda self: self._rows("active"))
 
     @property
     def complete(self) -> bool:

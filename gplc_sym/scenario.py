@@ -390,20 +390,15 @@ def _build(data: dict, check: _Checker) -> Scenario:
     neighbours = check.neighbours(parameters)
     tables = [parameters, *data["agents"]]
     return Scenario(
-        name=data["name"],
-        formulation=data["formulation"],
-        duration=duration,
-        step=step,
-        output_interval=output_interval,
-        omega=omega,
-        zeta=zeta,
-        agents=agents,
-        rectangular=any(isinstance(table.get("buffer"), (list, tuple)) for table in tables),
-        source=tomli_w.dumps(data),
-        path="",
-        obstacles=check.obstacles(data, norm_based),
-        **neighbours,
-    )
+        **_common(data, duration, step, output_interval), formulation=data["formulation"], omega=omega, zeta=zeta,
+        agents=agents, rectangular=any(isinstance(table.get("buffer"), (list, tuple)) for table in tables),
+        obstacles=check.obstacles(data, norm_based), **neighbours)
+
+
+def _common(data: dict, duration: float, step: float, output_interval: float) -> dict:
+    """The fields every kind of scenario has; `source` is the scenario as TOML, as merged."""
+    return dict(name=data["name"], duration=duration, step=step, output_interval=output_interval,
+                source=tomli_w.dumps(data), path="")
 
 
 def _build_system(data: dict, check: _Checker, deferred: _Deferred, folder: Path) -> SystemScenario:
@@ -424,20 +419,9 @@ def _build_system(data: dict, check: _Checker, deferred: _Deferred, folder: Path
         check.fail("initial.q", f"missing (required): the initial coordinates, {system.n} numbers")
     q0 = check.vector(initial["q"], "initial.q", system.n, "coordinates")
     qd0 = check.vector(initial.get("qd", [0.0] * system.n), "initial.qd", system.n, "coordinates")
-    return SystemScenario(
-        name=data["name"],
-        model=data["model"],
-        system=system,
-        duration=duration,
-        step=step,
-        output_interval=output_interval,
-        q0=q0,
-        qd0=qd0,
-        parameters=check.system_parameters(check.table(data, "parameters"), system),
-        source=tomli_w.dumps(data),
-        path="",
-        model_file=str(model_file),
-    )
+    parameters = check.system_parameters(check.table(data, "parameters"), system)
+    return SystemScenario(**_common(data, duration, step, output_interval), model=data["model"], system=system,
+                          q0=q0, qd0=qd0, parameters=parameters, model_file=str(model_file))
 
 
 _MODULE_NUMBERS = itertools.count()

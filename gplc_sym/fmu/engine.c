@@ -147,26 +147,7 @@ EngineStatus engine_fail(Engine *c, const char *fmt, ...)
 }
 
 /* engine_fail() under its short name, for this file. */
-static EngineStatus ENGINE_PRINTF_LIKE(2, 3) fail(Engine *c, const char *fmt, ...)
-{
-    EngineStatus status;
-    va_list ap;
-    va_start(ap, fmt);
-    status = vfail(c, c->fn, fmt, ap);
-    va_end(ap);
-    return status;
-}
-
-/* As fail(), with the message exactly as given. */
-static EngineStatus ENGINE_PRINTF_LIKE(2, 3) fail_bare(Engine *c, const char *fmt, ...)
-{
-    EngineStatus status;
-    va_list ap;
-    va_start(ap, fmt);
-    status = vfail(c, NULL, fmt, ap);
-    va_end(ap);
-    return status;
-}
+#define fail engine_fail
 
 static const char *state_name(State state)
 {
@@ -193,7 +174,8 @@ EngineStatus engine_enter(Engine *c, EngineCall call, const char *fn)
         return fail(c, "not available to a %s instance", c->interface == ENGINE_ME ? "Model Exchange" : "Co-Simulation");
     }
     if (!(rule->states & (int)c->state)) {
-        return fail_bare(c, "%s called in state %s", fn, state_name(c->state));
+        c->fn = NULL; /* the message names the function itself: no "fn: " prefix */
+        return fail(c, "%s called in state %s", fn, state_name(c->state));
     }
     return ENGINE_OK;
 }

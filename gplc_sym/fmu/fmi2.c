@@ -437,16 +437,22 @@ fmi2Status fmi2GetStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Status 
     return status_query(comp, "fmi2GetStatus") == fmi2OK ? fmi2Discard : fmi2Error;
 }
 
-fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+/* The answer to a status query that has a value only for one kind: fmi2OK to fill it in. */
+static fmi2Status status_answer(fmi2Component comp, const char *fn, int meaningful)
 {
-    if (status_query(comp, "fmi2GetRealStatus") != fmi2OK) {
+    if (status_query(comp, fn) != fmi2OK) {
         return fmi2Error;
     }
-    if (s != fmi2LastSuccessfulTime || value == NULL) {
-        return fmi2Discard;
+    return meaningful ? fmi2OK : fmi2Discard;
+}
+
+fmi2Status fmi2GetRealStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Real *value)
+{
+    fmi2Status answer = status_answer(comp, "fmi2GetRealStatus", s == fmi2LastSuccessfulTime && value != NULL);
+    if (answer == fmi2OK) {
+        *value = engine_time(engine_of(comp));
     }
-    *value = engine_time(engine_of(comp));
-    return fmi2OK;
+    return answer;
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Integer *value)
@@ -458,14 +464,11 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component comp, const fmi2StatusKind s, fmi2
 
 fmi2Status fmi2GetBooleanStatus(fmi2Component comp, const fmi2StatusKind s, fmi2Boolean *value)
 {
-    if (status_query(comp, "fmi2GetBooleanStatus") != fmi2OK) {
-        return fmi2Error;
+    fmi2Status answer = status_answer(comp, "fmi2GetBooleanStatus", s == fmi2Terminated && value != NULL);
+    if (answer == fmi2OK) {
+        *value = fmi2False;
     }
-    if (s != fmi2Terminated || value == NULL) {
-        return fmi2Discard;
-    }
-    *value = fmi2False;
-    return fmi2OK;
+    return answer;
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component comp, const fmi2StatusKind s, fmi2String *value)

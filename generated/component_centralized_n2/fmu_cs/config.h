@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{694ac775-4f33-56f1-93a0-6089a38405bc}"
+#define MODEL_GUID "{53eeeac1-8e38-5a2c-b880-cb03b5f1bc5a}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

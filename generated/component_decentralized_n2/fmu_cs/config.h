@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{8345ef84-4a26-54b8-959d-e64dd60ff6f6}"
+#define MODEL_GUID "{014d9d15-5d5d-505e-bae8-960fcd367ef1}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{694a2d7d-e099-5892-bad6-7fd11b92312c}"
+#define MODEL_GUID "{c4f471d4-9fa1-5f15-83c4-9906e21f91a1}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

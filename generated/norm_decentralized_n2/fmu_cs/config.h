@@ -6,7 +6,7 @@
 #include "gplc_norm_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_decentralized_n2_cs"
-#define MODEL_GUID "{89c75c62-ec92-50d5-a355-d9ce5cf3700a}"
+#define MODEL_GUID "{a01c6744-9263-5dbf-8dae-9b675af482d1}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
