@@ -36,9 +36,12 @@ from .system import System
 TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents", "obstacles")
 NAVIGATION_KEYS = ("max_speed", "relax_time", "goal_tolerance", "radius", "right_hand_range")
 """Agent keys that may also stand in [parameters] as a default for every agent (SPEC 7)."""
+NOISE_KEYS = ("force_noise", "position_noise", "velocity_noise")
+"""Standard deviations of the disturbance and of the measurement errors (SPEC 9), >= 0."""
 PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta", *NAVIGATION_KEYS, "max_neighbours", "sensing_radius",
-                  "deadlock_resolution", "right_hand_angle")
-AGENT_KEYS = ("position", "velocity", "mass", "buffer", "goal", "leader", *NAVIGATION_KEYS)
+                  "deadlock_resolution", "right_hand_angle", *NOISE_KEYS, "model_mass", "seed")
+AGENT_KEYS = ("position", "velocity", "mass", "buffer", "goal", "leader", *NAVIGATION_KEYS, *NOISE_KEYS,
+              "model_mass")
 OBSTACLE_KEYS = {"circle": ("kind", "center", "radius"), "rectangle": ("kind", "center", "half_size")}
 MAX_NEIGHBOURS = 8
 """Default neighbour limit K of the decentralized formulations (SPEC 7)."""
@@ -110,11 +113,15 @@ class Agent:
     goal_tolerance: float | None = None
     radius: float | None = None
     right_hand_range: float | None = None
+    force_noise: float = 0.0
+    position_noise: float = 0.0
+    velocity_noise: float = 0.0
+    model_mass: float | None = None
 
     def __post_init__(self) -> None:
         small, large = min(self.buffer), max(self.buffer)
         defaults = {"goal_tolerance": 0.05 * small, "radius": 0.5 * small,
-                    "right_hand_range": RIGHT_HAND_RANGE * large}
+                    "right_hand_range": RIGHT_HAND_RANGE * large, "model_mass": self.mass}
         for key, value in defaults.items():
             if getattr(self, key) is None:
                 object.__setattr__(self, key, value)
@@ -158,6 +165,7 @@ class Scenario(_Timed):
     sensing_radius: float | None = None
     deadlock_resolution: str = "none"
     right_hand_angle: float = RIGHT_HAND_ANGLE
+    seed: int = 0
 
     @property
     def n_agents(self) -> int:
@@ -382,7 +390,8 @@ def _build(data: dict, check: _Checker) -> Scenario:
     zeta = check.positive(parameters, "zeta", "parameters.")
     default_mass = check.optional_positive(parameters, "mass", "parameters.")
     default_buffer = check.buffer(parameters, "parameters.", norm_based)
-    defaults = {key: check.optional_positive(parameters, key, "parameters.") for key in NAVIGATION_KEYS}
+    defaults = {key: check.optional_positive(parameters, key, "parameters.") for key in (*NAVIGATION_KEYS, "model_mass")}
+    defaults.update({key: check.non_negative(parameters, key, "parameters.") for key in NOISE_KEYS})
     agents = tuple(
         check.agent(entry, f"agents[{index}].", norm_based, default_mass, default_buffer, defaults)
         for index, entry in enumerate(check.agent_tables(data))
@@ -629,7 +638,11 @@ class _Checker:
             self.fail(f"{prefix}leader", "an agent has at most one target: give goal or leader, not both")
         goal = self.pair(entry, "goal", prefix) if "goal" in entry else None
         leader = self.leader(entry["leader"], f"{prefix}leader") if "leader" in entry else None
-        given = {key: self.optional_positive(entry, key, prefix) or defaults[key] for key in NAVIGATION_KEYS}
+        given = {key: self.optional_positive(entry, key, prefix) or defaults[key]
+                 for key in (*NAVIGATION_KEYS, "model_mass")}
+        for key in NOISE_KEYS:
+            own = self.non_negative(entry, key, prefix)
+            given[key] = own if own is not None else defaults[key]
         agent = Agent(position, velocity, mass, buffer, goal, leader,
                       **{k: v for k, v in given.items() if v is not None})
         if agent.radius > min(buffer):
@@ -678,9 +691,22 @@ class _Checker:
             out.append(Obstacle(kind, center, half))
         return tuple(out)
 
+    def non_negative(self, table: dict, key: str, prefix: str) -> float | None:
+        if key not in table:
+            return None
+        value = self.number(table[key], f"{prefix}{key}")
+        if value < 0:
+            self.fail(f"{prefix}{key}", f"must be >= 0, got {table[key]!r}")
+        return value
+
     def neighbours(self, parameters: dict) -> dict:
-        """max_neighbours, sensing_radius, deadlock_resolution, right_hand_angle of [parameters]."""
+        """max_neighbours, sensing_radius, deadlock_resolution, right_hand_angle, seed of [parameters]."""
         out = {}
+        if "seed" in parameters:
+            value = parameters["seed"]
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 64:
+                self.fail("parameters.seed", f"must be an integer in [0, 2^64), got {_shown(value)}")
+            out["seed"] = value
         if "max_neighbours" in parameters:
             value = parameters["max_neighbours"]
             if isinstance(value, bool) or not isinstance(value, int) or value < 1:

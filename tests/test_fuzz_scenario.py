@@ -21,6 +21,7 @@ from hypothesis import strategies as st
 
 from gplc_sym.cli import main
 from gplc_sym.formulations import formulation_name
+from gplc_sym.scenario import AGENT_KEYS, PARAMETER_KEYS, TOP_KEYS
 
 FUZZ = settings(max_examples=60, deadline=None, database=None, suppress_health_check=[HealthCheck.too_slow])
 """60 examples per property, 9 properties: a few seconds. No example database in the checkout."""
@@ -127,13 +128,13 @@ def unknown_keys(draw) -> Case:
     where = draw(st.sampled_from(["top", "parameters", "agent"]))
     data = base()
     if where == "top":
-        key = draw(IDENTIFIER.filter(lambda k: k not in (*data, "output_interval", "model", "initial")))
+        key = draw(IDENTIFIER.filter(lambda k: k not in (*TOP_KEYS, "model", "initial")))
         return case_of(put(data, (key,), 1), key)
     if where == "parameters":
-        key = draw(IDENTIFIER.filter(lambda k: k not in data["parameters"]))
+        key = draw(IDENTIFIER.filter(lambda k: k not in PARAMETER_KEYS))
         return case_of(put(data, ("parameters", key), 1), f"parameters.{key}")
     index = draw(AGENT)
-    key = draw(IDENTIFIER.filter(lambda k: k not in ("position", "velocity", "mass", "buffer")))
+    key = draw(IDENTIFIER.filter(lambda k: k not in AGENT_KEYS))
     return case_of(put(data, ("agents", index, key), 1), f"agents[{index}].{key}")
 
 
