@@ -272,12 +272,12 @@ def test_cli_simulates_a_system_scenario(folder, capsys, monkeypatch):
     assert "System pendulum with 2 coordinates" in capsys.readouterr().out
 
 
-def test_cli_plots_a_system_run_but_does_not_animate_it(folder, capsys):
+def test_cli_plots_and_animates_a_system_run(folder):
     run = folder / "swing.h5"
     assert main(["simulate", str(write(folder, SCENARIO)), "--out", str(run)]) == 0
     assert main(["plot", str(run), "--out", str(folder / "swing.svg")]) == 0
-    assert main(["plot", str(run), "--out", str(folder / "swing.gif")]) == 2
-    assert "System" in capsys.readouterr().err and not (folder / "swing.gif").exists()
+    assert main(["plot", str(run), "--out", str(folder / "swing.gif")]) == 0
+    assert (folder / "swing.gif").read_bytes()[:6] == b"GIF89a"
 
 
 def test_a_system_scenario_hashes_like_an_agent_scenario(folder):
