@@ -20,6 +20,7 @@ from .constraint import Row
 from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
 from .navigation import (DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE, navigation_force,
                          preferred_velocity, right_hand_turn)
+from .noise import NoisyController
 from .relations import find_relations, replace_relations, switching_function
 from .system import System
 
@@ -75,6 +76,7 @@ class Structure:
     max_neighbours: int | None = None
     sensing: bool = False
     deadlock_resolution: str = "none"
+    noise: bool = False
 
     def __post_init__(self) -> None:
         if self.formulation not in FORMULATIONS:
@@ -104,7 +106,7 @@ class Structure:
         if self.limited:
             return self
         return Structure(self.formulation, self.n_agents, self.n_obstacles, self.n_knots,
-                         deadlock_resolution=self.deadlock_resolution if self.n_knots else "none")
+                         deadlock_resolution=self.deadlock_resolution if self.n_knots else "none", noise=self.noise)
 
     @property
     def name(self) -> str:
@@ -116,7 +118,7 @@ class Structure:
         name += f"_l{s.n_knots}" if s.n_knots else ""
         if s.limited:
             name += (f"_k{s.max_neighbours}" if s.max_neighbours is not None else "") + ("_s" if s.sensing else "")
-        return name + ("_rh" if s.deadlock_resolution == "right-hand" else "")
+        return name + ("_rh" if s.deadlock_resolution == "right-hand" else "") + ("_nz" if s.noise else "")
 
 
 class AgentController(Protocol):
@@ -155,6 +157,11 @@ def agent_system(structure: Structure) -> System:
         s.parameter("obstacle_half_size", [1.0] * (2 * M))
     if structure.sensing and structure.decentralized:
         s.parameter("sensing_radius", 1e3)
+    if structure.noise:  # read by noise.NoisyController, around the law
+        s.parameter("model_mass", [PAPER_DEFAULTS["mass"]] * n)
+        for name in ("force_noise", "position_noise", "velocity_noise"):
+            s.parameter(name, [0.0] * n)
+        s.parameter("seed", 0.0)
     return s
 
 
@@ -399,7 +406,7 @@ def build_controller(formulation: str | Structure, n_agents: int | None = None) 
     controller = DecentralizedController(structure) if structure.decentralized else centralized(structure)
     controller.formulation = structure.formulation
     controller.structure = structure
-    return controller
+    return NoisyController(controller) if structure.noise else controller
 
 
 def agent_parameters(system: System, mass, buffer, omega: float, zeta: float, **more) -> np.ndarray:

@@ -118,10 +118,10 @@ def latched_kkt_function(name: str, inputs: Sequence[ca.SX], input_names: Sequen
     return step, ca.Function(f"{name}_relations", list(inputs), [z, r], list(input_names), ["z", "r"])
 
 
-def evaluate_step(step: ca.Function, q, qd, t: float, p) -> StepResult:
-    """Call a KKT step Function and return numpy arrays."""
+def evaluate_step(step: ca.Function, q, qd, t: float, p, *extra) -> StepResult:
+    """Call a KKT step Function (extra inputs after p, e.g. a noisy law's draws w) -> numpy arrays."""
     # outputs are dense, so nonzeros() is every entry (and much cheaper than a numpy conversion)
-    qdd, lam, f_c, active, reg, g, f, dropped = (np.array(x.nonzeros()) for x in step(q, qd, t, p))
+    qdd, lam, f_c, active, reg, g, f, dropped = (np.array(x.nonzeros()) for x in step(q, qd, t, p, *extra))
     return StepResult(qdd, lam, f_c, active, bool(reg[0] > 0.5), g, f, int(round(dropped[0])))
 
 

@@ -18,6 +18,7 @@ import numpy as np
 
 from .formulations import NORM_BASED, AgentController, Structure, agent_parameters, build_controller
 from .navigation import padded_knots
+from .noise import draws
 from .kkt import Controller
 from .record import Layout
 
@@ -35,6 +36,13 @@ class Law:
     parameters: dict          # the result file's `parameters` group
     row_units: tuple[str, str]  # units of the rows' values and multipliers
     obstacles: dict = field(default_factory=dict)  # the result file's `obstacles` group
+    seed: int | None = None   # the noise seed of a noisy law (SPEC 9), None without noise
+
+    def noise_inputs(self, k: int) -> tuple[np.ndarray, ...]:
+        """The extra step inputs of integration step k: a noisy law's draws, else nothing."""
+        if self.seed is None:
+            return ()
+        return (draws(self.seed, k, self.controller.n_draws),)
 
     @property
     def n(self) -> int:
@@ -73,9 +81,10 @@ def structure_of(scenario) -> Structure:
     """The shape of a scenario's law: what its generated code depends on (values aside)."""
     agents = scenario.agents
     targets = [len(a.leader) if a.leader else 1 for a in agents if a.has_target]
+    noisy = any(a.force_noise or a.position_noise or a.velocity_noise or a.model_mass != a.mass for a in agents)
     return Structure(scenario.formulation, len(agents), len(scenario.obstacles), max(targets, default=0),
                      scenario.max_neighbours, scenario.sensing_radius is not None,
-                     scenario.deadlock_resolution).normalized()
+                     scenario.deadlock_resolution, noisy).normalized()
 
 
 def _agent_law(scenario) -> Law:
@@ -85,7 +94,8 @@ def _agent_law(scenario) -> Law:
     mass = np.array([a.mass for a in agents], float)
     buffer = np.array([a.buffer for a in agents], float).reshape(-1, 2)
     per_agent = {key: np.array([getattr(a, key) for a in agents], float)
-                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range")}
+                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range",
+                             "model_mass", "force_noise", "position_noise", "velocity_noise")}
     path = np.array([padded_knots(a.goal, a.leader, L) for a in agents], float).reshape(len(agents), L, 3)
     has_target = np.array([a.has_target for a in agents], float)
     obstacles = scenario.obstacles
@@ -94,7 +104,8 @@ def _agent_law(scenario) -> Law:
                   right_hand_range=per_agent["right_hand_range"],
                   obstacle_center=np.array([o.center for o in obstacles], float),
                   obstacle_half_size=np.array([o.half_size for o in obstacles], float),
-                  sensing_radius=scenario.sensing_radius or 0.0)
+                  sensing_radius=scenario.sensing_radius or 0.0, seed=float(scenario.seed),
+                  **{key: per_agent[key] for key in ("model_mass", "force_noise", "position_noise", "velocity_noise")})
     p = agent_parameters(controller.system, mass, buffer, scenario.omega, scenario.zeta, **values)
     norm = scenario.formulation in NORM_BASED
     goal = np.array([a.goal if a.goal is not None else (np.nan, np.nan) for a in agents], float)
@@ -104,6 +115,7 @@ def _agent_law(scenario) -> Law:
         "buffer_shape": "circle" if norm else "rectangle", "goal": goal, "has_target": has_target,
         **per_agent, "max_neighbours": scenario.max_neighbours,
         "deadlock_resolution": scenario.deadlock_resolution, "right_hand_angle": scenario.right_hand_angle,
+        "seed": scenario.seed,
         **({"sensing_radius": scenario.sensing_radius} if scenario.sensing_radius is not None else {}),
         **({"path": path} if L else {}),
     }
@@ -111,7 +123,8 @@ def _agent_law(scenario) -> Law:
                np.array([a.position for a in agents], float).ravel(),
                np.array([a.velocity for a in agents], float).ravel(),
                Layout.agents(len(agents)), scenario.formulation, parameters,
-               ("m^2", "N/m") if norm else ("m", "N"), _obstacle_table(obstacles))
+               ("m^2", "N/m") if norm else ("m", "N"), _obstacle_table(obstacles),
+               scenario.seed if structure.noise else None)
 
 
 def _obstacle_table(obstacles) -> dict:

@@ -23,9 +23,9 @@ class SimulationError(RuntimeError):
     """The run cannot go on (a non-finite state or control): reported, never integrated silently."""
 
 
-def _control(law: Law, t: float, x: np.ndarray) -> StepResult:
+def _control(law: Law, t: float, x: np.ndarray, noise: tuple) -> StepResult:
     n = law.n
-    r = evaluate_step(law.controller.step, x[:n], x[n:2 * n], t, law.p)
+    r = evaluate_step(law.controller.step, x[:n], x[n:2 * n], t, law.p, *noise)
     if not (np.all(np.isfinite(r.qdd)) and np.all(np.isfinite(r.f_c))):
         bad = int(np.flatnonzero(~(np.isfinite(r.qdd) & np.isfinite(r.f_c)))[0])
         raise SimulationError(f"non-finite control at t = {t:.6g} s for {law.layout.coordinate_label(bad)}")
@@ -45,7 +45,8 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
     (the start included) in blocks of `block` samples: computed only as far as the consumer reads.
 
     A sample's `regularized` says whether any evaluation of the law since the previous sample
-    (every RK4 stage, the sample's own evaluation included) regularized.
+    (every RK4 stage, the sample's own evaluation included) regularized. A noisy law sees the
+    draws of step k in all four stages of step k and in the sample at its start (SPEC 9).
     """
     n = law.n
     x = np.concatenate([law.q0, law.qd0, [0.0]])
@@ -53,7 +54,7 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
 
     def deriv(t: float, x: np.ndarray) -> np.ndarray:
         nonlocal regularized
-        r = _control(law, t, x)
+        r = _control(law, t, x, noise)
         regularized |= r.regularized
         return np.concatenate([x[n:2 * n], r.qdd, [r.f_c @ x[n:2 * n]]])
 
@@ -61,8 +62,9 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
     for k in range(n_steps + 1):
         t = t0 + k * h
         _check_state(law, t, x)
+        noise = law.noise_inputs(k)
         if k % every == 0 or k == n_steps:
-            r = _control(law, t, x)
+            r = _control(law, t, x, noise)
             rows.append((t, x[:n].copy(), x[n:2 * n].copy(), r.f_c, r.f, x[2 * n], int(r.active.sum()),
                          regularized or r.regularized, r.dropped, r.g, r.lam, r.active))
             regularized = False

@@ -21,14 +21,29 @@ import numpy as np
 
 from ..laws import Law
 from .contract import MODEL_INPUTS, MODEL_OUTPUTS, ModelInfo, Variable
-from .variables import naming, row_outputs
+from .variables import NOISE_STEP, naming, row_outputs
 
 
-def _model_function(identifier: str, inputs: list, outputs: list) -> ca.Function:
-    """The contract's Function: named `<id>_model`, (p, t, x, u[, m]) -> (dx, y, z[, r]), dense."""
-    names_in = [*MODEL_INPUTS, "m"][:len(inputs)]
+def _model_function(identifier: str, inputs: list, outputs: list, noisy: bool = False) -> ca.Function:
+    """The contract's Function: named `<id>_model`, (p, t, x, u[, m][, w]) -> (dx, y, z[, r]), dense."""
+    names_in = [*MODEL_INPUTS, "m"][:len(inputs) - noisy] + (["w"] if noisy else [])
     names_out = [*MODEL_OUTPUTS, "r"][:len(outputs)]
     return ca.Function(f"{identifier}_model", inputs, [ca.densify(o) for o in outputs], names_in, names_out)
+
+
+def _noise(law: Law, params: list[Variable], timed: bool) -> tuple[list[Variable], list[ca.MX], dict]:
+    """A noisy law's extra parameter, model input and contract fields (contract.ModelInfo).
+
+    The FMU draws the standard normals of each integration step itself (SPEC 9); `timed` kinds
+    (me, controller) have no RK4 step of their own and take the noise step h as a parameter.
+    """
+    if law.seed is None:
+        return [], [], {}
+    step = [Variable(NOISE_STEP, "integration step over which the noise is held", "s",
+                     float(law.parameters.get("step", 0.005)))] if timed else []
+    seed = [v.name for v in params].index("seed")
+    fields = {"n_noise": law.controller.n_draws, "noise_seed": seed, "noise_step": len(params) if timed else -1}
+    return step, [ca.MX.sym("w", law.controller.n_draws)], fields
 
 
 def _positive(law: Law, slices: dict[str, slice]) -> tuple[int, ...]:
@@ -51,33 +66,36 @@ def closed_loop(law: Law, kind: str, identifier: str, generator: str) -> tuple[M
     controller, n, names = law.controller, law.n, naming(law.is_agents)
     s = controller.system
     params = names.parameters(s.parameter_slices(), law.p)
+    step_parameter, w, noise = _noise(law, params, timed=kind == "me")
+    params += step_parameter
     initial = names.initial_state(law.q0, law.qd0)
-    p_law, p_init = ca.MX.sym("p_law", len(params)), ca.MX.sym("p_init", 2 * n)
+    p_all, p_init = ca.MX.sym("p_law", len(params)), ca.MX.sym("p_init", 2 * n)
+    p_law = p_all[:len(params) - len(step_parameter)]
     t, x, u = ca.MX.sym("t"), ca.MX.sym("x", 2 * n + 1), ca.MX.sym("u", 0)
     q, qd = x[:n], x[n:2 * n]
-    inputs, extra_out, n_relations = [ca.vertcat(p_law, p_init), t, x, u], [], 0
+    inputs, extra_out, n_relations = [ca.vertcat(p_all, p_init), t, x, u], [], 0
     if kind == "me":   # relations latched between events: the solver sees a smooth law
         step, relations = controller.latched()
         n_relations = step.sparsity_in("mode").numel()
     if n_relations:    # (a law without any relation, e.g. one agent, has nothing to latch)
         m = ca.MX.sym("m", n_relations)
-        qdd, lam, f_c, active, regularized, g, f, dropped = step(q, qd, t, p_law, m)
-        z, r = relations(q, qd, t, p_law)
+        qdd, lam, f_c, active, regularized, g, f, dropped = step(q, qd, t, p_law, m, *w)
+        z, r = relations(q, qd, t, p_law, *w)
         inputs.append(m)
         extra_out = [r]
     else:
-        qdd, lam, f_c, active, regularized, g, f, dropped = controller.step(q, qd, t, p_law)
+        qdd, lam, f_c, active, regularized, g, f, dropped = controller.step(q, qd, t, p_law, *w)
         z = ca.MX(0, 1)
     dx = ca.vertcat(qd, qdd, ca.dot(f_c, qd))
     y = _law_outputs(f_c, f, active, regularized, dropped, lam, g)
-    function = _model_function(identifier, inputs, [dx, y, z, *extra_out])
+    function = _model_function(identifier, inputs + w, [dx, y, z, *extra_out], noisy=bool(w))
     n_law = len(params)
     info = ModelInfo(
         identifier=identifier, kind=kind, description=_describe(law, "closed loop"),
         parameters=tuple(params + initial), positive=_positive(law, s.parameter_slices()),
         states=tuple(names.states(n)), state_start=tuple(range(n_law, n_law + 2 * n)) + (-1,),
         inputs=(), outputs=tuple(names.forces(n) + row_outputs(law.names)),
-        n_event_indicators=int(z.numel()), generator=generator, n_relations=n_relations)
+        n_event_indicators=int(z.numel()), generator=generator, n_relations=n_relations, **noise)
     return info, function
 
 
@@ -88,10 +106,12 @@ def controller_only(law: Law, identifier: str, generator: str) -> tuple[ModelInf
     """
     controller, n, names = law.controller, law.n, naming(law.is_agents)
     params = names.parameters(controller.system.parameter_slices(), law.p)
-    p, t, x, u = ca.MX.sym("p", len(params)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 2 * n)
-    _, lam, f_c, active, regularized, g, f, dropped = controller.step(u[:n], u[n:], t, p)
+    step_parameter, w, noise = _noise(law, params, timed=True)
+    p, t, x, u = ca.MX.sym("p", len(params) + len(step_parameter)), ca.MX.sym("t"), ca.MX.sym("x", 0), ca.MX.sym("u", 2 * n)
+    _, lam, f_c, active, regularized, g, f, dropped = controller.step(u[:n], u[n:], t, p[:len(params)], *w)
     y = _law_outputs(f_c, f, active, regularized, dropped, lam, g)
-    function = _model_function(identifier, [p, t, x, u], [ca.MX(0, 1), y, ca.MX(0, 1)])
+    function = _model_function(identifier, [p, t, x, u, *w], [ca.MX(0, 1), y, ca.MX(0, 1)], noisy=bool(w))
+    params += step_parameter
     measured = [names.coordinate(i) for i in range(n)] + [names.velocity(i) for i in range(n)]
     info = ModelInfo(
         identifier=identifier, kind="controller",
@@ -99,7 +119,7 @@ def controller_only(law: Law, identifier: str, generator: str) -> tuple[ModelInf
         parameters=tuple(params), positive=_positive(law, controller.system.parameter_slices()),
         states=(), state_start=(),
         inputs=tuple(measured), outputs=tuple(names.forces(n) + row_outputs(law.names)),
-        n_event_indicators=0, generator=generator)
+        n_event_indicators=0, generator=generator, **noise)
     return info, function
 
 

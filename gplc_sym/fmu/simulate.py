@@ -30,7 +30,7 @@ from ..laws import Law
 from ..record import Samples
 from ..simulate import SimulationError
 from .contract import STEP_NAME
-from .variables import ENERGY, law_output_names, naming
+from .variables import ENERGY, NOISE_STEP, law_output_names, naming
 
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
@@ -117,6 +117,8 @@ def start_values(law: Law, kind: str, step: float | None = None) -> dict[str, fl
         values.update({v.name: v.start for v in names.initial_state(law.q0, law.qd0)})
     if kind == "cs" and step is not None:
         values[STEP_NAME] = step
+    if law.seed is not None and kind != "cs":  # the step a noisy law's draws are held over
+        values[NOISE_STEP] = law.parameters["step"]
     return values
 
 

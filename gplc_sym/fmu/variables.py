@@ -18,6 +18,8 @@ import numpy as np
 from .contract import Variable
 
 ENERGY = "energy"
+NOISE_STEP = "noise_step"
+"""The parameter of a noisy law's me and controller FMUs: the step its noise is held over."""
 ACTIVE_COUNT = "active_count"
 REGULARIZED = "regularized"
 DROPPED_COUNT = "dropped_count"
@@ -142,10 +144,15 @@ AGENT_PARAMETERS = {  # name in the agent System: (description, unit)
     "obstacle_center": ("centre of the obstacle", "m"),
     "obstacle_half_size": ("half-size of the obstacle (a circle's radius in half_x)", "m"),
     "sensing_radius": ("distance within which a decentralized agent sees others", "m"),
+    "model_mass": ("mass the law assumes for the agent", "kg"),
+    "force_noise": ("standard deviation of the disturbance force per axis", "N"),
+    "position_noise": ("standard deviation of the position the law measures, per axis", "m"),
+    "velocity_noise": ("standard deviation of the velocity the law measures, per axis", "m/s"),
+    "seed": ("seed of the noise draws (an integer below 2^53)", None),
 }
-SCALAR_PARAMETERS = ("omega", "zeta", "right_hand_angle", "sensing_radius")
+SCALAR_PARAMETERS = ("omega", "zeta", "right_hand_angle", "sensing_radius", "seed")
 POSITIVE = ("mass", "buffer", "omega", "zeta", "max_speed", "relax_time", "right_hand_angle", "right_hand_range",
-            "obstacle_half_size", "sensing_radius")
+            "obstacle_half_size", "sensing_radius", "model_mass")
 AGENTS, SYSTEM = Naming(True), Naming(False)
 
 
