@@ -704,8 +704,9 @@ class _Checker:
         out = {}
         if "seed" in parameters:
             value = parameters["seed"]
-            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 64:
-                self.fail("parameters.seed", f"must be an integer in [0, 2^64), got {_shown(value)}")
+            if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value < 2 ** 53:
+                # FMUs take the seed as a parameter, a double: integers below 2^53 are exact
+                self.fail("parameters.seed", f"must be an integer in [0, 2^53), got {_shown(value)}")
             out["seed"] = value
         if "max_neighbours" in parameters:
             value = parameters["max_neighbours"]
