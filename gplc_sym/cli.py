@@ -339,6 +339,10 @@ def main(argv: list[str] | None = None) -> int:
         if os.environ.get("GPLC_DEBUG") == "1":
             traceback.print_exc()
         print(f"{prog}: failed: {type(exc).__name__}: {exc}", file=sys.stderr)
+        if getattr(exc, "library_broken", False):  # HDF5 would crash at shutdown: end here
+            sys.stdout.flush()
+            sys.stderr.flush()
+            os._exit(FAILURE)
         return FAILURE
 
 

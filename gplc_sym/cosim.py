@@ -32,7 +32,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
@@ -108,7 +108,8 @@ def communication_steps(duration: float, step: float) -> int:
     return n
 
 
-def cosim_samples(law: Law, scenario, communication_step: float) -> Iterator[Samples]:
+def cosim_samples(law: Law, scenario, communication_step: float,
+                  stop: Callable[[], bool] = lambda: False) -> Iterator[Samples]:
     """Co-simulate the law's controller FMU with its plant FMU; one sample per communication point.
 
     The FMUs come from the cache (built on first use); each is extracted and instantiated once
@@ -124,6 +125,8 @@ def cosim_samples(law: Law, scenario, communication_step: float) -> Iterator[Sam
         for sample in _master(controller, plant, law, communication_step, n_steps):
             rows.append(sample)
             reached = sample[0]
+            if stop():
+                break
             if len(rows) == BLOCK:
                 yield _to_samples(rows, law)
                 rows = []

@@ -11,7 +11,9 @@ hidden temporary file, readable and marked incomplete. Readers warn on an incomp
 
 from __future__ import annotations
 
+import errno
 import os
+import resource
 import stat
 import tempfile
 import warnings
@@ -27,6 +29,8 @@ from .record import BY_NAME, FIELDS, OPTIONAL_IN_VERSION_1, ROW_FIELDS, Layout, 
 
 FORMAT, FORMAT_VERSION = "gplc-run", 2
 READABLE_VERSIONS = (1, 2)
+ROOM_MARGIN = 1 << 20
+"""Bytes kept free beyond twice a block: HDF5's metadata and chunk index grow with the file."""
 BUFFER_ROWS = 256
 """Samples held in memory before one write: a write per sample would dominate a fast run."""
 CHUNK_BYTES = 1 << 20
@@ -45,7 +49,13 @@ class OutputPathError(ValueError):
 
 
 class ResultWriteError(OSError):
-    """Writing the result failed (disk full, I/O error); nothing was left under the final name."""
+    """Writing the result failed (disk full, I/O error); nothing was left under the final name.
+
+    `library_broken`: an HDF5 call failed, after which the HDF5 library may crash the process
+    when it shuts down; the command line then ends the process itself (os._exit).
+    """
+
+    library_broken = False
 
 
 class Interrupted(Exception):
@@ -110,6 +120,7 @@ class RunWriter:
         os.close(fd)
         self.temporary = Path(temporary)
         try:
+            self._ensure_room(0)
             # The 1.8 format stores large attributes densely (the default caps a header message at 64 KiB).
             self._file = h5py.File(self.temporary, "w", libver=("v108", "v108"))
             self._write_header(formulation, backend, scenario, parameters, obstacles, version)
@@ -150,6 +161,7 @@ class RunWriter:
             return
         block = Samples.concatenate(self._pending)
         self._pending, self._pending_rows = [], 0
+        self._ensure_room(sum(getattr(block, name).nbytes for name in self._datasets))
         try:
             for name, dataset in self._datasets.items():
                 data = self._file_shape(name, getattr(block, name))
@@ -157,8 +169,26 @@ class RunWriter:
                 dataset.resize(start + len(data), axis=0)
                 dataset[start:] = data
             self._file.flush()
-        except OSError as exc:
+        except (OSError, RuntimeError) as exc:
             raise _write_error(self.path, exc) from exc
+
+    def _ensure_room(self, nbytes: int) -> None:
+        """Refuse a write the disk or the file-size limit cannot take, before HDF5 tries it.
+
+        A write that fails inside HDF5 leaves the library in a state where closing or even
+        freeing its objects crashes the process; running out of room is the common cause, so it
+        is checked first, with a margin for HDF5's own metadata.
+        """
+        needed = 2 * nbytes + ROOM_MARGIN
+        folder = os.statvfs(self.temporary.parent)
+        free = folder.f_bavail * folder.f_frsize
+        limit = resource.getrlimit(resource.RLIMIT_FSIZE)[0]
+        size = self.temporary.stat().st_size
+        if free < needed or (limit != resource.RLIM_INFINITY and size + needed > limit):
+            why = (f"{os.strerror(errno.ENOSPC)}: {free / 1e6:.3g} MB free" if free < needed
+                   else f"{os.strerror(errno.EFBIG)}: the file-size limit is {limit / 1e6:.3g} MB")
+            raise ResultWriteError(f"{self.path}: writing the result failed ({why}, {needed / 1e6:.3g} MB needed "
+                                   f"for the next block); nothing was written there")
 
     def close(self) -> Path:
         """Write what is left, mark the run complete and move it to its final name."""
@@ -166,9 +196,11 @@ class RunWriter:
             return self.path
         try:
             self.flush()
+            self._ensure_room(0)
             self._file.attrs["complete"] = True
             self._file.close()
             _fsync(self.temporary)
+            os.chmod(self.temporary, _mode_for(self.target))
             if self.force:
                 os.replace(self.temporary, self.target)
             else:  # a file that appeared meanwhile is not ours to replace
@@ -294,10 +326,30 @@ def _write_error(path: Path, exc: BaseException) -> BaseException:
     """The error to raise for a failed write: disk trouble gets a plain message."""
     if isinstance(exc, (ResultWriteError, ResultExistsError, OutputPathError, Interrupted, KeyboardInterrupt)):
         return exc
-    if isinstance(exc, OSError):
-        reason = exc.strerror or str(exc).splitlines()[0]
-        return ResultWriteError(f"{path}: writing the result failed ({reason}); nothing was written there")
+    if isinstance(exc, (OSError, RuntimeError)):  # h5py raises both for a failed write
+        reason = getattr(exc, "strerror", None) or _hdf5_reason(str(exc))
+        error = ResultWriteError(f"{path}: writing the result failed ({reason}); nothing was written there")
+        error.library_broken = "h5py" in type(exc).__module__ or isinstance(exc, RuntimeError)
+        return error
     return exc
+
+
+def _hdf5_reason(text: str) -> str:
+    """The system's reason in an HDF5 message ("... error message = 'File too large', ..."), else its first line."""
+    marker = "error message = '"
+    if marker in text:
+        return text.split(marker, 1)[1].split("'", 1)[0]
+    return text.splitlines()[0] if text else "unknown error"
+
+
+def _mode_for(target: Path) -> int:
+    """The permissions a new result gets: those of the file it replaces, else what the umask
+    allows (the temporary file was made private, 0600, while it was incomplete)."""
+    if target.exists():
+        return stat.S_IMODE(target.stat().st_mode)
+    mask = os.umask(0)
+    os.umask(mask)
+    return 0o666 & ~mask
 
 
 def _fsync(path: Path) -> None:

@@ -4,9 +4,10 @@ scenario -> Law (laws.py) -> a backend's stream of Samples blocks -> RunWriter (
 The backends are registered here, where they are dispatched: each is a function
 (law, scenario) -> Iterator[Samples].
 
-A run asked to stop (SIGINT, SIGTERM) keeps what it computed as RUN.partial.h5; the stop is
-taken between blocks, never in the middle of writing one, so every dataset of the partial file
-has the same length.
+A run asked to stop (SIGINT, SIGTERM) keeps what it computed as RUN.partial.h5: the signal
+only records the request, the backend ends after its current sample and the run stops between
+blocks, never in the middle of writing one, so every dataset of the partial file has the same
+length and no stop is lost.
 """
 
 from __future__ import annotations
@@ -24,24 +25,26 @@ from .record import Samples
 from .results import Interrupted, RunWriter
 from .simulate import rk4
 
-Backend = Callable[[Law, object], Iterator[Samples]]
+Backend = Callable[[Law, object, Callable[[], bool]], Iterator[Samples]]
+"""(law, scenario, stop) -> sample blocks; a backend ends early, after a whole sample, once
+stop() is true (SIGINT/SIGTERM), so what it computed can be kept."""
 
 
-def _python(law: Law, scenario) -> Iterator[Samples]:
-    return rk4(law, scenario.n_steps, scenario.step, scenario.output_every)
+def _python(law: Law, scenario, stop: Callable[[], bool]) -> Iterator[Samples]:
+    return rk4(law, scenario.n_steps, scenario.step, scenario.output_every, stop=stop)
 
 
 def _fmu(kind: str) -> Backend:
-    def backend(law: Law, scenario) -> Iterator[Samples]:
+    def backend(law: Law, scenario, stop: Callable[[], bool]) -> Iterator[Samples]:
         from .fmu.products import cached_fmu
         from .fmu.simulate import fmu_samples
-        return fmu_samples(law, scenario, kind, cached_fmu(law, kind))
+        return fmu_samples(law, scenario, kind, cached_fmu(law, kind), stop=stop)
     return backend
 
 
-def _cosim(law: Law, scenario) -> Iterator[Samples]:
+def _cosim(law: Law, scenario, stop: Callable[[], bool]) -> Iterator[Samples]:
     from .cosim import cosim_samples
-    return cosim_samples(law, scenario, scenario.output_interval)
+    return cosim_samples(law, scenario, scenario.output_interval, stop=stop)
 
 
 BACKENDS: dict[str, Backend] = {
@@ -54,12 +57,16 @@ BACKENDS: dict[str, Backend] = {
 the plant FMU co-simulated with a communication step of the scenario's output_interval."""
 
 
-def samples_for(scenario, backend: str) -> tuple[Law, Iterator[Samples]]:
+def _never() -> bool:
+    return False
+
+
+def samples_for(scenario, backend: str, stop: Callable[[], bool] = _never) -> tuple[Law, Iterator[Samples]]:
     """The law of the scenario and the sample blocks of its run on `backend`."""
     if backend not in BACKENDS:
         raise ValueError(f"unknown backend {backend!r}; expected one of {', '.join(BACKENDS)}")
     law = law_of(scenario)
-    return law, BACKENDS[backend](law, scenario)
+    return law, BACKENDS[backend](law, scenario, stop)
 
 
 def run_scenario(scenario, out: Path, backend: str = "python", force: bool = False,
@@ -69,19 +76,21 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
     `progress` reports simulated time on stderr (gplc_sym.progress; the command line turns it on). On
     SIGINT or SIGTERM the samples so far are kept in RUN.partial.h5 and Interrupted is raised.
     """
-    law, blocks = samples_for(scenario, backend)
+    stop = _Stop()
+    law, blocks = samples_for(scenario, backend, stop.requested)
     bar = reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress)
     writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
                        parameters=law.parameters, layout=law.layout, constraint_names=law.names,
                        row_units=law.row_units, obstacles=law.obstacles, force=force, version=__version__)
     reached = None
     try:
-        with bar, stop_requests() as stop:
+        with bar, stop_requests(stop):
             for block in blocks:
-                with stop.deferred():
-                    writer.append(block)
+                writer.append(block)
                 reached = float(block.time[-1])
                 bar.set(reached)
+                stop.check()
+            stop.check()  # a backend that ended early was asked to
     except (Interrupted, KeyboardInterrupt) as exc:
         if reached is None:
             writer.discard()
@@ -98,34 +107,29 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
 
 
 class _Stop:
-    """SIGINT/SIGTERM become Interrupted, but never inside a `deferred()` section."""
+    """A SIGINT/SIGTERM, recorded by the handler and acted on where the run chooses.
+
+    The handler never raises: an exception raised from a signal handler lands wherever the
+    main thread is, and inside a CasADi call it is swallowed, so the stop would be lost.
+    """
 
     def __init__(self) -> None:
-        self.depth, self.pending = 0, None
+        self.reason: Interrupted | None = None
 
     def handler(self, signum, frame) -> None:
-        reason = Interrupted(f"stopped by {signal.Signals(signum).name}")
-        if self.depth:
-            self.pending = reason
-        else:
-            raise reason
+        self.reason = Interrupted(f"stopped by {signal.Signals(signum).name}")
 
-    @contextmanager
-    def deferred(self):
-        self.depth += 1
-        try:
-            yield
-        finally:
-            self.depth -= 1
-            if not self.depth and self.pending is not None:
-                reason, self.pending = self.pending, None
-                raise reason
+    def requested(self) -> bool:
+        return self.reason is not None
+
+    def check(self) -> None:
+        if self.reason is not None:
+            raise self.reason
 
 
 @contextmanager
-def stop_requests():
-    """Turn SIGINT and SIGTERM into Interrupted while a run writes (main thread only)."""
-    stop = _Stop()
+def stop_requests(stop: _Stop):
+    """Let SIGINT and SIGTERM request `stop` while a run goes on (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         yield stop
         return

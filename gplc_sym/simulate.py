@@ -8,7 +8,7 @@ serves every law, agents or a user's System, and yields the run record (record.S
 
 from __future__ import annotations
 
-from typing import Iterator
+from typing import Callable, Iterator
 
 import numpy as np
 
@@ -33,20 +33,22 @@ def _control(law: Law, t: float, x: np.ndarray, noise: tuple) -> StepResult:
 
 
 def _check_state(law: Law, t: float, x: np.ndarray) -> None:
-    finite = np.isfinite(x[:2 * law.n])
+    finite = np.isfinite(x)
     if not finite.all():
-        bad = int(np.flatnonzero(~finite)[0]) % law.n
-        raise SimulationError(f"the state became non-finite at t = {t:.6g} s for {law.layout.coordinate_label(bad)}")
+        bad = int(np.flatnonzero(~finite)[0])
+        who = "the energy (work of the control forces)" if bad == 2 * law.n else law.layout.coordinate_label(bad % law.n)
+        raise SimulationError(f"the state became non-finite at t = {t:.6g} s for {who}")
 
 
 def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
-        block: int = BLOCK) -> Iterator[Samples]:
+        block: int = BLOCK, stop: Callable[[], bool] = lambda: False) -> Iterator[Samples]:
     """Integrate n_steps of RK4 with step h from time t0, yielding a sample every `every` steps
     (the start included) in blocks of `block` samples: computed only as far as the consumer reads.
 
     A sample's `regularized` says whether any evaluation of the law since the previous sample
     (every RK4 stage, the sample's own evaluation included) regularized. A noisy law sees the
     draws of step k in all four stages of step k and in the sample at its start (SPEC 9).
+    Once stop() is true the samples so far are yielded and the run ends.
     """
     n = law.n
     x = np.concatenate([law.q0, law.qd0, [0.0]])
@@ -71,7 +73,7 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
             if len(rows) == block:
                 yield _block(rows)
                 rows = []
-        if k == n_steps:
+        if k == n_steps or stop():
             break
         k1 = deriv(t, x)
         k2 = deriv(t + h / 2, x + h / 2 * k1)

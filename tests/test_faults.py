@@ -365,16 +365,11 @@ def test_disk_full_leaves_the_earlier_file_and_no_temporary(disk_full):
     assert not partial_path(out).exists()
 
 
-@pytest.mark.xfail(strict=True, reason="product bug: h5py raises RuntimeError (not OSError) for a failed write, "
-                   "and after it h5py's File.close fails too ('Can't decrement id ref count'); freeing the writer's "
-                   "dataset handles then crashes the process (SIGSEGV: status 139 / -11; h5py 3.16, HDF5 2.0)")
 def test_disk_full_exits_1_not_a_signal(disk_full):
     result, _, _ = disk_full
     assert result.returncode == 1, f"exit status {result.returncode}; stderr:\n{result.stderr}"
 
 
-@pytest.mark.xfail(strict=True, reason="product bug: the message is HDF5's multi-line RuntimeError text "
-                   "(naming the temporary file, not the output), not one clear line naming the output")
 def test_disk_full_says_so_in_one_line(disk_full):
     result, out, _ = disk_full
     lines = message_lines(result.stderr)
@@ -568,8 +563,6 @@ XFAIL_NON_FINITE = {
     ("mid-run", "fmu-me"): "product bug: fmu-me stops at t = 0 (CVode's first Jacobian) with fmpy's "
                            "'fmi2SetContinuousStates failed', naming no time (and the agent only when the FMU's "
                            "log, cut to its last 8 lines, still holds it), and fmpy's callback tracebacks on stderr",
-    ("energy", "python"): "product bug: the python backend checks q and qd but not the energy state; "
-                          "it exits 0 with energy = inf/nan in a complete file (fmu-cs stops)",
     ("energy", "fmu-me"): "product bug: fmu-me fails with fmpy's 'fmi2SetContinuousStates failed ... called in "
                           "state error', naming no time, and fmpy's callback tracebacks on stderr",
 }
@@ -719,10 +712,6 @@ print("every signal stopped the run")
 """
 
 
-@pytest.mark.xfail(strict=True, reason="product bug: run._Stop raises Interrupted from the signal handler wherever "
-                   "the main thread is; inside a CasADi call (SWIG's conversion of numpy arguments calls "
-                   "casadi.DM_from_array and clears any exception) it is swallowed, so a python-backend run ignores "
-                   "about half the SIGINTs/SIGTERMs on headon (1 in 4 on crossing6) and completes with exit 0")
 def test_a_signal_is_never_lost_in_the_python_law(env, tmp_path):
     """20 python runs (run_scenario, as gplc simulate calls it), each signalled once by another
     process 20-100 ms after it started writing: every one must stop with Interrupted."""

@@ -18,7 +18,7 @@ import threading
 from collections import deque
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Iterator
+from typing import Callable, Iterator
 
 import fmpy
 import numpy as np
@@ -140,7 +140,8 @@ def to_samples(rows: np.ndarray, law: Law) -> Samples:
                    active=(active > 0.5).astype(np.uint8))
 
 
-def fmu_samples(law: Law, scenario, kind: str, path: Path) -> Iterator[Samples]:
+def fmu_samples(law: Law, scenario, kind: str, path: Path, stop: Callable[[], bool] = lambda: False
+                ) -> Iterator[Samples]:
     """The sample blocks of an fmpy run of the closed-loop FMU at `path` (kind "cs" or "me")."""
     loaded = load(path, kind)
     kwargs = dict(stop_time=scenario.duration, output_interval=scenario.output_interval,
@@ -148,27 +149,27 @@ def fmu_samples(law: Law, scenario, kind: str, path: Path) -> Iterator[Samples]:
                   model_description=loaded.model_description, fmu_instance=loaded.fresh())
     if kind == "me":
         kwargs.update(solver="CVode", relative_tolerance=ME_TOLERANCE, step_size=ME_MAX_STEP, record_events=False)
-    for rows in _streamed(loaded, kwargs):
+    for rows in _streamed(loaded, kwargs, stop):
         block = to_samples(rows, law)
         _check_finite(block, law, loaded)
         yield block
 
 
-def _streamed(loaded: LoadedFMU, kwargs: dict) -> Iterator[list]:
+def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iterator[list]:
     """fmpy.simulate_fmu in a worker thread, its recorded rows handed over in blocks.
 
-    Leaving the iterator early (an error downstream, an interrupt) stops the simulation at its
-    next step and joins the thread.
+    Leaving the iterator early (an error downstream), or stop() turning true, stops the
+    simulation at its next step and joins the thread; the rows so far are handed over.
     """
     blocks: queue.Queue = queue.Queue(maxsize=4)
-    stop = threading.Event()
+    halt = threading.Event()
 
     def step_finished(time, recorder) -> bool:
         if len(recorder.rows) >= BLOCK:
             taken = recorder.rows[:]
             del recorder.rows[:len(taken)]
             blocks.put(("rows", taken))
-        return not stop.is_set()
+        return not (halt.is_set() or stop())
 
     def work() -> None:
         try:
@@ -194,7 +195,7 @@ def _streamed(loaded: LoadedFMU, kwargs: dict) -> Iterator[list]:
             if item:
                 yield item
     finally:
-        stop.set()
+        halt.set()
         while thread.is_alive():  # drain so a blocked put cannot keep the thread waiting
             try:
                 blocks.get(timeout=0.05)
