@@ -14,6 +14,7 @@ from __future__ import annotations
 import atexit
 import queue
 import shutil
+import sys
 import threading
 from collections import deque
 from dataclasses import dataclass
@@ -43,7 +44,9 @@ class FMUError(SimulationError):
     """An FMU refused a value or failed inside a run; the message carries the FMU's own log."""
 
 
-_MESSAGES: deque[str] = deque(maxlen=8)
+_FIRST: list[str] = []
+_MESSAGES: deque[str] = deque(maxlen=4)
+"""The first FMU message of a run (what went wrong) and the last few (where it ended up)."""
 
 
 def _log(component, instance, status, category, message) -> None:
@@ -54,7 +57,11 @@ def _log(component, instance, status, category, message) -> None:
     through it would steal every other instance's messages.
     """
     text = message.decode("utf-8", "replace") if isinstance(message, bytes) else str(message)
-    _MESSAGES.append(text.replace("%%", "%"))
+    text = text.replace("%%", "%")
+    if not _FIRST:
+        _FIRST.append(text)
+    else:
+        _MESSAGES.append(text)
 
 
 _CALLBACKS = fmi2CallbackFunctions(logger=fmi2CallbackLoggerTYPE(_log),
@@ -63,8 +70,9 @@ _CALLBACKS = fmi2CallbackFunctions(logger=fmi2CallbackLoggerTYPE(_log),
 
 
 def fmu_messages() -> str:
-    """The FMU messages logged since the last call, joined (and forgotten)."""
-    text = "; ".join(_MESSAGES)
+    """The FMU messages logged since the last call: the first and the last few (then forgotten)."""
+    text = "; ".join([*_FIRST, *_MESSAGES])
+    _FIRST.clear()
     _MESSAGES.clear()
     return text
 
@@ -85,7 +93,7 @@ class LoadedFMU:
         if self.used:
             self.instance.reset()
         self.used = True
-        _MESSAGES.clear()
+        fmu_messages()
         return self.instance
 
 
@@ -163,8 +171,10 @@ def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iter
     """
     blocks: queue.Queue = queue.Queue(maxsize=4)
     halt = threading.Event()
+    reached = [0.0]
 
     def step_finished(time, recorder) -> bool:
+        reached[0] = time
         if len(recorder.rows) >= BLOCK:
             taken = recorder.rows[:]
             del recorder.rows[:len(taken)]
@@ -180,6 +190,10 @@ def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iter
             blocks.put(("error", exc))
 
     thread = threading.Thread(target=work, name=f"fmpy {loaded.path.name}", daemon=True)
+    hook = sys.unraisablehook
+    # fmpy's solver callbacks raise inside ctypes after an FMU error; Python would print each as
+    # "Exception ignored ...": the FMU's own message is what we report
+    sys.unraisablehook = lambda unraisable: _MESSAGES.append(str(unraisable.exc_value))
     thread.start()
     try:
         while True:
@@ -191,11 +205,13 @@ def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iter
                 return
             if what == "error":
                 detail = fmu_messages()
-                raise FMUError(f"{loaded.path.name}: {item}" + (f" ({detail})" if detail else "")) from item
+                raise FMUError(f"{loaded.path.name}: failed after t = {reached[0]:.6g} s: {item}"
+                               + (f" ({detail})" if detail else "")) from item
             if item:
                 yield item
     finally:
         halt.set()
+        sys.unraisablehook = hook
         while thread.is_alive():  # drain so a blocked put cannot keep the thread waiting
             try:
                 blocks.get(timeout=0.05)
