@@ -121,7 +121,7 @@ def cmd_simulate(args) -> int:
     for message in stiffness_warnings(scenario):
         _warn(message)
     start = time.perf_counter()
-    run_scenario(scenario, out, args.backend, force=args.force, progress=True)
+    run_scenario(scenario, out, args.backend, force=args.force, progress=True, constraints=args.constraints)
     print(f"{out}: {scenario.name}, {scenario.formulation}, {_describe(scenario)}, "
           f"{scenario.n_steps} steps, backend {args.backend}, {time.perf_counter() - start:.2f} s")
     regularized = read_run(out).regularized
@@ -190,6 +190,22 @@ def cmd_paper(args) -> int:
         reproduce(Path(args.out), quick=args.quick, backend=str(args.backend), force=args.force)
     except FileNotFoundError as exc:
         raise BadInput(str(exc)) from None
+    return 0
+
+
+def cmd_sweep(args) -> int:
+    from .sweep import load_sweep, sweep_command
+    if args.workers is not None and args.workers < 1:
+        raise BadInput(f"--workers {args.workers}: expected a number of worker processes >= 1")
+    if args.workers is not None and args.scheduler is not None:
+        raise BadInput(f"--workers {args.workers}: the cluster at --scheduler {args.scheduler} has its own "
+                       f"workers; give one of the two")
+    sweep = load_sweep(args.sweep)  # every combination checked: bad input before any run
+    out = Path(args.out) if args.out else Path(Path(args.sweep).stem)
+    stats = sweep_command(sweep, out, args.scheduler, args.workers)  # DIR checked before the cluster starts
+    print(stats.line())
+    if stats.failed:
+        _warn(f"{stats.failed} of {stats.executed} runs failed; {stats.summary} has each one's status and message")
     return 0
 
 
@@ -268,6 +284,12 @@ def parser() -> argparse.ArgumentParser:
     s.add_argument("--backend", choices=list(BACKENDS), default="python", help="default: %(default)s")
     s.add_argument("--out", help="result file (default: NAME_FORMULATION_BACKEND.h5)")
     s.add_argument("--force", action="store_true", help="replace an existing result file")
+    rows = s.add_mutually_exclusive_group()
+    rows.add_argument("--constraints", dest="constraints", action="store_true", default=None,
+                      help="record every candidate row's value, multiplier and activity "
+                           "(default: only while there are at most 4096 rows)")
+    rows.add_argument("--no-constraints", dest="constraints", action="store_false",
+                      help="omit the constraints group")
     s.set_defaults(func=cmd_simulate)
 
     b = sub.add_parser("build", help="build an FMU (FMI 2.0) of a scenario's control law")
@@ -306,6 +328,13 @@ def parser() -> argparse.ArgumentParser:
     m.add_argument("run", metavar="RUN.h5", help="result file (HDF5)")
     m.add_argument("--json", action="store_true", help="print one JSON object (default: text)")
     m.set_defaults(func=cmd_metrics)
+
+    w = sub.add_parser("sweep", help="run every combination of a sweep file on a Dask cluster into DIR/summary.h5")
+    w.add_argument("sweep", metavar="SWEEP.toml", help="sweep file (TOML): scenario, backend, keep_runs, [grid], [random]")
+    w.add_argument("--out", metavar="DIR", help="output folder (default: the sweep file's name, in the current folder)")
+    w.add_argument("--scheduler", metavar="ADDRESS", help="an existing Dask scheduler (default: a local cluster)")
+    w.add_argument("--workers", type=int, metavar="N", help="worker processes of the local cluster (default: the cores)")
+    w.set_defaults(func=cmd_sweep)
 
     g = sub.add_parser("plot", help="plot trajectories, energy and control forces of run files, or animate one")
     g.add_argument("runs", nargs="+", metavar="RUN.h5", help="result files (HDF5)")

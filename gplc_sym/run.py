@@ -69,18 +69,25 @@ def samples_for(scenario, backend: str, stop: Callable[[], bool] = _never) -> tu
     return law, BACKENDS[backend](law, scenario, stop)
 
 
+CONSTRAINTS_BY_DEFAULT = 4096
+"""Candidate rows up to which a run records its constraints group unless told (SPEC 5)."""
+
+
 def run_scenario(scenario, out: Path, backend: str = "python", force: bool = False,
-                 progress: bool = False) -> Path:
+                 progress: bool = False, constraints: bool | None = None) -> Path:
     """Simulate `scenario` with `backend` and write the result file `out` (SPEC 5).
 
     `progress` reports simulated time on stderr (gplc_sym.progress; the command line turns it on). On
     SIGINT or SIGTERM the samples so far are kept in RUN.partial.h5 and Interrupted is raised.
+    `constraints`: record the constraints group (True), omit it (False), or record it while the
+    law has at most CONSTRAINTS_BY_DEFAULT candidate rows (None).
     """
     stop = _Stop()
     law, blocks = samples_for(scenario, backend, stop.requested)
     bar = reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress)
     writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
-                       parameters=law.parameters, layout=law.layout, constraint_names=law.names,
+                       parameters=law.parameters, layout=law.layout,
+                       constraint_names=law.names if _records_rows(law, constraints) else None,
                        row_units=law.row_units, obstacles=law.obstacles, force=force, version=__version__)
     reached = None
     try:
@@ -104,6 +111,10 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
         writer.discard()
         raise
     return writer.close()
+
+
+def _records_rows(law: Law, constraints: bool | None) -> bool:
+    return len(law.names) <= CONSTRAINTS_BY_DEFAULT if constraints is None else constraints
 
 
 class _Stop:

@@ -130,3 +130,22 @@ half_size = [0.5, 1.5]
     np.testing.assert_array_equal(run.obstacles["half_size"], [[0.5, 1.5]])
     np.testing.assert_array_equal(run.parameters["path"], p["path"])
     assert run.applied_force[0, 0, 0] == pytest.approx(2.0 * 2.0 * 4.0 / np.hypot(4, 1) / 0.5)  # m v_pref / T
+
+
+@pytest.mark.parametrize("flag, recorded", [((), True), (("--no-constraints",), False), (("--constraints",), True)])
+def test_the_constraints_group_is_recorded_as_asked(tmp_path, flag, recorded):
+    out = tmp_path / "run.h5"
+    assert main(["simulate", str(PAPER), "--set", "duration=0.1", "--out", str(out), *flag]) == 0
+    run = read_run(out)
+    assert (run.constraint_names is not None) == recorded
+    assert run.time.size == 21
+
+
+def test_above_4096_rows_the_constraints_group_is_off_by_default(monkeypatch, tmp_path):
+    import gplc_sym.run as run_module
+    monkeypatch.setattr(run_module, "CONSTRAINTS_BY_DEFAULT", 1)  # the paper case has 2 rows
+    out = tmp_path / "run.h5"
+    run_module.run_scenario(load_scenario(PAPER, None, ["duration=0.1"]), out)
+    assert read_run(out).constraint_names is None
+    run_module.run_scenario(load_scenario(PAPER, None, ["duration=0.1"]), out, force=True, constraints=True)
+    assert read_run(out).constraint_names == ["x[0,1]", "y[0,1]"]
