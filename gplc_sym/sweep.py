@@ -206,11 +206,15 @@ def parallel_map(function: Callable, items: Sequence, workers: int, description:
     the tasks not yet done are cancelled. Progress goes to stderr, so stdout carries only results.
     """
     items = list(items)
-    with reporter(len(items), description, f"{unit}s") as bar:
+    bar = reporter(len(items), description, f"{unit}s")
+    last = len(items) - 1
+    try:
         if client is None and (workers <= 1 or len(items) <= 1):
-            for item in items:
+            for index, item in enumerate(items):
                 result = function(item)
                 bar.update()
+                if index == last:  # done before the consumer takes the last item (it may stop there)
+                    bar.close()
                 yield result
             return
         client = client or shared_client(workers)
@@ -223,10 +227,17 @@ def parallel_map(function: Callable, items: Sequence, workers: int, description:
                 done[position[future.key]] = future.result()
                 bar.update()
                 while following in done:
-                    yield done.pop(following)
+                    if following == last:
+                        bar.close()
                     following += 1
+                    yield done.pop(following - 1)
         finally:
             client.cancel([f for f in futures if not f.done()])
+    except BaseException as exc:
+        bar.close(failed=not isinstance(exc, GeneratorExit))
+        raise
+    finally:
+        bar.close()
 
 
 def _completed(futures) -> Iterator:
