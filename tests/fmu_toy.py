@@ -1,4 +1,4 @@
-"""Toy models of the FMU contract for tests/test_fmu_wrapper.py.
+"""Toy models of the FMU contract for tests/test_fmu_wrapper.py and tests/test_noise_draws.py.
 
 A damped oscillator m x'' = -k x - c x' + F with an energy-like extra state (the work done by
 the damper, e' = c v^2), outputs the position and the quality factor Q = sqrt(k m) / c (which
@@ -6,10 +6,13 @@ is infinite for c = 0: the model's way to produce a non-finite result), and one 
 indicator z = x. The controller toy is y = -k u, plus a structurally zero output that
 exercises the densification of sparse outputs. Two Model Exchange toys latch relations
 (model.h): a bang-bang mass x'' = -a sign(x), and a chain of relays, each the latched value
-of the one before, that exercises the NM + 1 bound of the relation iterations.
+of the one before, that exercises the NM + 1 bound of the relation iterations. The noisy
+toys (tests/test_noise_draws.py) output the draws w of their step (model.h, "Noise").
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import casadi as ca
 import numpy as np
@@ -194,3 +197,71 @@ def relays(identifier: str) -> tuple[ModelInfo, ca.Function]:
         n_relations=RELAYS,
     )
     return info, function
+
+
+NOISE = 3
+"""Draws per step of the noisy toys."""
+
+
+def noisy(identifier: str, kind: str, n_noise: int = NOISE, relation: bool = False) -> tuple[ModelInfo, ca.Function]:
+    """A model with noise (model.h, "Noise"): outputs y = w, the draws of the step.
+
+    cs and me integrate x' = w[0] from x = 0, so x is the sum of h w_k[0] over the steps; a
+    controller has the input u and outputs w[0] + u and the rest of w. `relation` (me only)
+    adds the latched relation x >= 0 (z = x) and the output `sign`, its latched value. me and
+    controller take the noise step h as their parameter `h`; cs holds its noise over `step`.
+    """
+    sx = ca.SX.sym
+    t, w = sx("t"), sx("w", n_noise)
+    timed = kind != "cs"
+    p = sx("p", 2 if timed else 1)
+    parameters = (Variable("seed", "seed of the draws"),) + (
+        (Variable("h", "step the noise is held over", "s", 0.1),) if timed else ())
+    if kind == "controller":
+        x, u = sx("x", 0, 1), sx("u", 1)
+        y = ca.vertcat(w[0] + u[0], w[1:])
+        inputs_in, dx = [p, t, x, u], ca.SX(0, 1)
+        states, inputs = (), (Variable("u", "added to the first draw", start=0.0),)
+    else:
+        x, u = sx("x", 1), sx("u", 0, 1)
+        y, inputs_in, dx = w, [p, t, x, u], w[0]
+        states, inputs = (Variable("x", "the integral of w[0]"),), ()
+    outputs = tuple(Variable(f"w{i}", f"draw {i} of the step") for i in range(n_noise))
+    names_in, z, extra = ["p", "t", "x", "u"], ca.SX(0, 1), []
+    if relation:
+        m = sx("m", 1)
+        inputs_in, names_in = inputs_in + [m], names_in + ["m"]
+        y, z, extra = ca.vertcat(y, m[0]), x[0], [x[0] >= 0]
+        outputs += (Variable("sign", "the latched relation x >= 0"),)
+    function = ca.Function(f"{identifier}_model", inputs_in + [w], [dx, y, z, *extra],
+                           names_in + ["w"], ["dx", "y", "z", *(["r"] if relation else [])])
+    info = ModelInfo(
+        identifier=identifier,
+        description="the draws of the noise, integrated",
+        kind=kind,
+        parameters=parameters,
+        positive=(),
+        states=states,
+        state_start=(-1,) * len(states),
+        inputs=inputs,
+        outputs=outputs,
+        n_event_indicators=int(z.numel()),
+        generator=GENERATOR,
+        n_relations=int(relation),
+        n_noise=n_noise,
+        noise_seed=0,
+        noise_step=1 if timed else -1,
+    )
+    return info, function
+
+
+def wide_controller(identifier: str, n_noise: int) -> tuple[ModelInfo, ca.Function]:
+    """A controller with many draws per step and two outputs: w[0] + u and the last draw."""
+    info, _ = noisy(identifier, "controller", n_noise=2)
+    p, t, x, u, w = (ca.SX.sym("p", 2), ca.SX.sym("t"), ca.SX.sym("x", 0, 1), ca.SX.sym("u", 1),
+                     ca.SX.sym("w", n_noise))
+    function = ca.Function(f"{identifier}_model", [p, t, x, u, w],
+                           [ca.SX(0, 1), ca.vertcat(w[0] + u[0], w[n_noise - 1]), ca.SX(0, 1)],
+                           ["p", "t", "x", "u", "w"], ["dx", "y", "z"])
+    outputs = (Variable("first", "w[0] + u"), Variable("last", f"w[{n_noise - 1}]"))
+    return dataclasses.replace(info, n_noise=n_noise, outputs=outputs), function

@@ -1,8 +1,10 @@
 """The model contract on the Python side (its C side is model.h).
 
-A model is ONE CasADi Function `<identifier>_model(p, t, x, u) -> (dx, y, z)` or, for a
-Model Exchange model with latched relations, `<identifier>_model(p, t, x, u, m) -> (dx, y,
-z, r)` (model.h gives the semantics); `ModelInfo` names and describes its variables.
+A model is ONE CasADi Function `<identifier>_model(p, t, x, u) -> (dx, y, z)`; a Model
+Exchange model with latched relations takes `m` and returns `r` as well, `(p, t, x, u, m) ->
+(dx, y, z, r)`, and a model with noise takes its standard-normal draws `w` last, `(p, t, x,
+u[, m], w) -> (dx, y, z[, r])` (model.h gives the semantics); `ModelInfo` names and describes
+its variables.
 Everything here is checked before any C is written, so a bad model fails in Python with a
 message that names the culprit, not in the C compiler or, worse, inside an importer.
 """
@@ -20,6 +22,10 @@ MODEL_INPUTS = ("p", "t", "x", "u")
 MODEL_OUTPUTS = ("dx", "y", "z")
 # The extra input and output of a model with latched relations (model.h).
 RELATION_INPUT, RELATION_OUTPUT = "m", "r"
+# The last input of a model with noise: its n_noise draws of the current step (model.h).
+NOISE_INPUT = "w"
+# Seeds are doubles in FMI: every integer below 2^53 is one exactly, and nothing above is safe.
+SEED_LIMIT = 2**53
 STEP_NAME = "step"
 
 _IDENTIFIER = re.compile(r"[A-Za-z_][A-Za-z0-9_]*\Z")
@@ -44,6 +50,13 @@ class ModelInfo:
     positive: indices of the parameters that must be > 0. state_start: per state, the index of
     the parameter holding its initial value, or -1 for 0.0. n_relations: how many latched
     relations the model function takes as `m` and returns as `r` (kind "me" only; model.h).
+
+    Noise (model.h, "Noise"; SPEC section 9's generator): n_noise standard-normal draws per
+    integration step, fed to the model as its last input `w`: w[i] = normal(seed, k * n_noise
+    + i) in step k. noise_seed: index of the parameter holding the seed (an integer in
+    [0, 2^53)); noise_step: index of the parameter holding the step length h of kinds "me"
+    and "controller" (> 0; the FMU refuses anything else), -1 for kind "cs", whose step is
+    the FMU's own RK4 `step`. Both are -1 or ignored when n_noise == 0.
     """
 
     identifier: str
@@ -58,6 +71,9 @@ class ModelInfo:
     n_event_indicators: int
     generator: str
     n_relations: int = 0
+    n_noise: int = 0
+    noise_seed: int = -1
+    noise_step: int = -1
 
 
 def model_name(info: ModelInfo) -> str:
@@ -66,10 +82,12 @@ def model_name(info: ModelInfo) -> str:
 
 
 def model_signature(info: ModelInfo) -> tuple[tuple[str, ...], tuple[str, ...]]:
-    """The names of the model function's inputs and outputs; relations add m and r."""
-    if info.n_relations > 0:
-        return (*MODEL_INPUTS, RELATION_INPUT), (*MODEL_OUTPUTS, RELATION_OUTPUT)
-    return MODEL_INPUTS, MODEL_OUTPUTS
+    """The names of the model function's inputs and outputs; relations add m and r, noise w."""
+    relations = info.n_relations > 0
+    names_in = (*MODEL_INPUTS, *((RELATION_INPUT,) if relations else ()),
+                *((NOISE_INPUT,) if info.n_noise > 0 else ()))
+    names_out = (*MODEL_OUTPUTS, *((RELATION_OUTPUT,) if relations else ()))
+    return names_in, names_out
 
 
 def derivative_name(state: Variable) -> str:
@@ -127,7 +145,41 @@ def check_info(info: ModelInfo, step: float) -> None:
         parameter = info.parameters[index]
         if not parameter.start > 0:
             raise ValueError(f"{where}: parameter {parameter.name!r} must be > 0 but defaults to {parameter.start!r}")
+    _check_noise(info, where)
     _check_variables(info, where)
+
+
+def _check_noise(info: ModelInfo, where: str) -> None:
+    """n_noise, and the seed and step parameters it needs (model.h, "Noise")."""
+    n_p = len(info.parameters)
+    if info.n_noise < 0:
+        raise ValueError(f"{where}: n_noise = {info.n_noise} is negative")
+    for field in ("noise_seed", "noise_step"):
+        index = getattr(info, field)
+        if not -1 <= index < n_p:
+            raise ValueError(f"{where}: {field} = {index} is not -1 or a parameter index in [0, {n_p})")
+    if info.kind == "cs" and info.noise_step != -1:
+        raise ValueError(f"{where}: kind 'cs' draws noise per RK4 substep of its own `step`: noise_step "
+                         f"must be -1, not {info.noise_step}")
+    if info.n_noise == 0:
+        return
+    if info.noise_seed < 0:
+        raise ValueError(f"{where}: n_noise = {info.n_noise} needs noise_seed, the index of the seed parameter")
+    seed = info.parameters[info.noise_seed]
+    if not (0 <= seed.start < SEED_LIMIT and float(seed.start).is_integer()):
+        raise ValueError(f"{where}: the seed parameter {seed.name!r} must be an integer in [0, 2^53) "
+                         f"but defaults to {seed.start!r}")
+    if info.kind != "cs":
+        if info.noise_step < 0:
+            raise ValueError(f"{where}: n_noise = {info.n_noise} of kind {info.kind!r} needs noise_step, "
+                             f"the index of the parameter holding the noise step")
+        if info.noise_step == info.noise_seed:
+            raise ValueError(f"{where}: noise_seed and noise_step are the same parameter "
+                             f"{seed.name!r}")
+        step = info.parameters[info.noise_step]
+        if not step.start > 0:
+            raise ValueError(f"{where}: the noise step parameter {step.name!r} must be > 0 but defaults "
+                             f"to {step.start!r}")
 
 
 def _check_variables(info: ModelInfo, where: str) -> None:
@@ -155,15 +207,17 @@ def check_function(info: ModelInfo, function: ca.Function) -> None:
     names_in, names_out = model_signature(info)
     if tuple(function.name_in()) != names_in or tuple(function.name_out()) != names_out:
         raise ValueError(f"{where}: signature must be ({', '.join(names_in)}) -> "
-                         f"({', '.join(names_out)}) for n_relations = {info.n_relations}, got "
-                         f"({', '.join(function.name_in())}) -> ({', '.join(function.name_out())})")
-    # m and r, when the signature has them, are the last input and output, both NM long.
-    sizes_in = (len(info.parameters), 1, len(info.states), len(info.inputs), info.n_relations)
-    sizes_out = (len(info.states), len(info.outputs), info.n_event_indicators, info.n_relations)
-    for label, sparsities, names, sizes in (
-            ("input", [function.sparsity_in(i) for i in range(len(names_in))], names_in, sizes_in),
-            ("output", [function.sparsity_out(i) for i in range(len(names_out))], names_out, sizes_out)):
-        for name, sparsity, size in zip(names, sparsities, sizes):
+                         f"({', '.join(names_out)}) for n_relations = {info.n_relations}, n_noise = "
+                         f"{info.n_noise}, got ({', '.join(function.name_in())}) -> "
+                         f"({', '.join(function.name_out())})")
+    sizes = {"p": len(info.parameters), "t": 1, "x": len(info.states), "u": len(info.inputs),
+             RELATION_INPUT: info.n_relations, NOISE_INPUT: info.n_noise, "dx": len(info.states),
+             "y": len(info.outputs), "z": info.n_event_indicators, RELATION_OUTPUT: info.n_relations}
+    for label, sparsities, names in (
+            ("input", [function.sparsity_in(i) for i in range(len(names_in))], names_in),
+            ("output", [function.sparsity_out(i) for i in range(len(names_out))], names_out)):
+        for name, sparsity in zip(names, sparsities):
+            size = sizes[name]
             if sparsity.shape != (size, 1) and not (size == 0 and sparsity.numel() == 0):
                 raise ValueError(f"{where}: {label} {name} has shape {sparsity.shape}, expected ({size}, 1)")
             if not sparsity.is_dense():

@@ -15,9 +15,13 @@
  *   (p, t, x, u) and the latched relations m when they are read, so a read always matches
  *   the state and inputs. m changes only in initialization and in a discrete-state update
  *   at an event (model.h, "Latched relations").
+ * - A model with noise gets the draws of the current integration step as its input w
+ *   (model.h, "Noise"). Everything about noise is compiled only when MODEL_NW > 0: a model
+ *   without it computes exactly what it computed before noise existed.
  */
 #include <math.h>
 #include <stdarg.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <string.h>
 
@@ -31,6 +35,11 @@
 /* The importer's current communication point must match the FMU time to this relative
    tolerance; a larger gap means the importer lost track of time. */
 #define TIME_TOL 1e-9
+/* Noise steps are numbered from 0 up to this bound (2^62), excluded: k * NW + i must not
+   overflow where a double still counts steps exactly, and a larger count is a mistake. */
+#define NOISE_STEPS 4611686018427387904.0
+/* Seeds are doubles: every integer in [0, 2^53) is one exactly (model.h, "Noise"). */
+#define SEED_LIMIT 9007199254740992.0
 
 /* The FMI states, one bit each, so the states a call may run in form one mask. */
 typedef enum {
@@ -95,6 +104,13 @@ struct Engine {
     double *r;      /* live relation values of the last evaluation, the model's output r */
     double *zl;     /* z[0..NM) when m was last latched: the side each relation was decided on */
     int unsettled;  /* discrete-state updates in a row that changed m */
+#if MODEL_NW > 0
+    double start;       /* the experiment's start time: noise step k starts at start + k h */
+    int64_t noise_k;    /* the integration step whose draws the model sees (model.h, "Noise") */
+    int64_t drawn_k;    /* the step whose draws `noise` holds, -1 for none */
+    uint64_t drawn_seed;
+    double *noise;      /* the model's input w: the NW draws of step drawn_k */
+#endif
     const casadi_real **arg;
     casadi_real **res;
     casadi_int *iw;
@@ -223,6 +239,11 @@ static int must_be_positive(long vr)
     if (MODEL_HAS_STEP && vr == VR_STEP) {
         return 1;
     }
+#if MODEL_NW > 0 && !MODEL_HAS_STEP
+    if (vr == VR_P + MODEL_NOISE_STEP) {
+        return 1;
+    }
+#endif
     for (i = 0; i < MODEL_NPOSITIVE; ++i) {
         if (vr == VR_P + model_positive[i]) {
             return 1;
@@ -240,6 +261,12 @@ static EngineStatus check_value(Engine *c, long vr, double value)
     if (must_be_positive(vr) && !(value > 0.0)) {
         return fail(c, "parameter %s (vr %ld) = %.17g must be > 0", model_variable_name[vr], vr, value);
     }
+#if MODEL_NW > 0
+    if (vr == VR_P + MODEL_NOISE_SEED && !(value >= 0.0 && value == floor(value) && value < SEED_LIMIT)) {
+        return fail(c, "parameter %s (vr %ld) = %.17g is the noise seed: it must be an integer in [0, 2^53)",
+                    model_variable_name[vr], vr, value);
+    }
+#endif
     return ENGINE_OK;
 }
 
@@ -285,6 +312,107 @@ static void set_defaults(Engine *c)
     c->time = 0.0;
     c->dirty = 1;
     c->unsettled = 0;
+#if MODEL_NW > 0
+    c->start = 0.0;
+    c->noise_k = 0;
+    c->drawn_k = -1;
+#endif
+}
+
+/* ---------------------------------------------------------------- noise (model.h, "Noise") */
+
+#if MODEL_NW > 0
+/* SPEC section 9's generator, exactly: unsigned 64-bit arithmetic wraps. */
+static uint64_t splitmix64(uint64_t x)
+{
+    uint64_t z;
+    x += UINT64_C(0x9E3779B97F4A7C15);
+    z = x;
+    z = (z ^ (z >> 30)) * UINT64_C(0xBF58476D1CE4E5B9);
+    z = (z ^ (z >> 27)) * UINT64_C(0x94D049BB133111EB);
+    return z ^ (z >> 31);
+}
+
+/* In (0, 1]: the top 53 bits, centred in their interval. */
+static double noise_uniform(uint64_t seed, uint64_t counter)
+{
+    return ((double)(splitmix64(splitmix64(seed) + counter) >> 11) + 0.5) * 0x1p-53;
+}
+
+/* Box-Muller on the uniforms 2c and 2c + 1: one standard normal per counter. */
+static double noise_normal(uint64_t seed, uint64_t counter)
+{
+    const double pi = 3.141592653589793238462643383279502884;
+    return sqrt(-2.0 * log(noise_uniform(seed, 2 * counter))) * cos(2.0 * pi * noise_uniform(seed, 2 * counter + 1));
+}
+
+/* The step h the noise is held over: the RK4 substep of Co-Simulation, else a parameter. */
+static double noise_step(const Engine *c)
+{
+#if MODEL_HAS_STEP
+    return c->v[VR_STEP];
+#else
+    return c->p[MODEL_NOISE_STEP];
+#endif
+}
+
+/* The noise step of time t (model.h): floor((t - start) / h + tol), where a time within
+   STEP_TOL steps, or within the TIME_TOL an importer's time may be off by, of the start of a
+   step is in it; never more than half a step, where h is finer than that. */
+static double step_of(const Engine *c, double t)
+{
+    const double h = noise_step(c);
+    return floor((t - c->start) / h + fmin(0.5, STEP_TOL + TIME_TOL * fmax(1.0, fabs(t)) / h));
+}
+
+/* step_of(t) in *k; 0 when it is not in [0, 2^62). */
+
+static int time_step(const Engine *c, double t, int64_t *k)
+{
+    const double q = step_of(c, t);
+    if (!(q >= 0.0 && q < NOISE_STEPS)) {
+        return 0;
+    }
+    *k = (int64_t)q;
+    return 1;
+}
+
+static EngineStatus step_of_time(Engine *c, double t, int64_t *k)
+{
+    if (!time_step(c, t, k)) {
+        return fail(c, "t=%.17g is noise step %.17g from the start time %.17g with h = %.17g, outside [0, 2^62)",
+                    t, step_of(c, t), c->start, noise_step(c));
+    }
+    return ENGINE_OK;
+}
+
+/* Fill the model's w with the draws of step noise_k, unless it holds them already. */
+static void draw(Engine *c)
+{
+    const uint64_t seed = (uint64_t)c->p[MODEL_NOISE_SEED]; /* an integer in [0, 2^53): check_value */
+    uint64_t base;
+    int i;
+    if (c->drawn_k == c->noise_k && c->drawn_seed == seed) {
+        return;
+    }
+    base = (uint64_t)c->noise_k * (uint64_t)MODEL_NW;
+    for (i = 0; i < MODEL_NW; ++i) {
+        c->noise[i] = noise_normal(seed, base + (uint64_t)i);
+    }
+    c->drawn_k = c->noise_k;
+    c->drawn_seed = seed;
+}
+#endif
+
+/* Co-Simulation and controllers: the draws follow the time of the values read. */
+static EngineStatus noise_at_time(Engine *c)
+{
+#if MODEL_NW > 0
+    return step_of_time(c, c->time, &c->noise_k);
+#else
+    (void)c;
+    return ENGINE_OK;
+#endif
 }
 
 /* ---------------------------------------------------------------- the model */
@@ -320,6 +448,11 @@ static EngineStatus evaluate(Engine *c, double t, const double *x, double *dx)
         c->arg[4] = c->m;
         c->res[3] = c->r;
     }
+#if MODEL_NW > 0
+    /* The draws of step noise_k, the last input. */
+    draw(c);
+    c->arg[MODEL_NM > 0 ? 5 : 4] = c->noise;
+#endif
     if (MODEL_EVAL(c->arg, c->res, c->iw, c->w, c->mem) != 0) {
         return fail(c, "the generated model failed at t=%.17g", t);
     }
@@ -388,7 +521,14 @@ static EngineStatus refresh(Engine *c)
     }
     if (c->state == S_INITIALIZATION) {
         apply_state_start(c);
+        /* Model Exchange latches the step here, at the start time, and at events. */
+        if (noise_at_time(c) != ENGINE_OK) {
+            return ENGINE_ERROR;
+        }
         return settle(c);
+    }
+    if (MODEL_KIND != MODEL_KIND_ME && noise_at_time(c) != ENGINE_OK) {
+        return ENGINE_ERROR;
     }
     if (evaluate(c, c->time, c->x, c->dx) != ENGINE_OK) {
         return ENGINE_ERROR;
@@ -453,14 +593,25 @@ static EngineStatus check_substeps(Engine *c, double t0, double t1, double h)
 }
 
 /* Integrate from t0 to t1 with substeps of length `step`, the last one shorter. Substep k
-   starts at t0 + k * step, never at a sum of steps, so no rounding accumulates. */
+   starts at t0 + k * step, never at a sum of steps, so no rounding accumulates. With noise,
+   substep k is noise step k0 + k, k0 that of t0, for all four of its stages (model.h). */
 static EngineStatus integrate(Engine *c, double t0, double t1)
 {
     const double h = c->v[VR_STEP];
     double k;
+#if MODEL_NW > 0
+    int64_t k0 = 0;
+#endif
     if (check_substeps(c, t0, t1, h) != ENGINE_OK) {
         return ENGINE_ERROR;
     }
+#if MODEL_NW > 0
+    /* The FMU's time, not the importer's t0 (within TIME_TOL of it): the step whose draws the
+       outputs at this communication point showed. */
+    if (step_of_time(c, c->time, &k0) != ENGINE_OK) {
+        return ENGINE_ERROR;
+    }
+#endif
     for (k = 0;; ++k) {
         const double t = t0 + k * h;
         const double left = t1 - t;
@@ -471,6 +622,9 @@ static EngineStatus integrate(Engine *c, double t0, double t1)
         if (t + hk == t) {
             return fail(c, "step = %.17g is too small to advance t=%.17g", h, t);
         }
+#if MODEL_NW > 0
+        c->noise_k = k0 + (int64_t)k;
+#endif
         if (rk4(c, t, hk) != ENGINE_OK) {
             return ENGINE_ERROR;
         }
@@ -508,7 +662,8 @@ static int allocate_buffers(Engine *c, const char *name)
     casadi_int sz_arg = 0, sz_res = 0, sz_iw = 0, sz_w = 0;
     size_t n_real;
     MODEL_WORK(&sz_arg, &sz_res, &sz_iw, &sz_w);
-    n_real = (size_t)MODEL_NVR + MODEL_NZ + 5 * (size_t)MODEL_NX + 3 * (size_t)MODEL_NM + (size_t)sz_w;
+    n_real = (size_t)MODEL_NVR + MODEL_NZ + 5 * (size_t)MODEL_NX + 3 * (size_t)MODEL_NM + (size_t)MODEL_NW +
+             (size_t)sz_w;
     c->name = alloc(c, strlen(name) + 1, 1);
     c->v = alloc(c, n_real, sizeof(double));
     c->arg = alloc(c, (size_t)sz_arg, sizeof(const casadi_real *));
@@ -529,7 +684,10 @@ static int allocate_buffers(Engine *c, const char *name)
     c->m = c->xs + MODEL_NX;
     c->r = c->m + MODEL_NM;
     c->zl = c->r + MODEL_NM;
-    c->w = c->zl + MODEL_NM;
+#if MODEL_NW > 0
+    c->noise = c->zl + MODEL_NM;
+#endif
+    c->w = c->zl + MODEL_NM + MODEL_NW;
     return 1;
 }
 
@@ -612,6 +770,9 @@ EngineStatus engine_setup(Engine *c, const char *fn, double start_time)
         return fail(c, "startTime = %.17g is not finite", start_time);
     }
     c->time = start_time;
+#if MODEL_NW > 0
+    c->start = start_time;
+#endif
     c->dirty = 1;
     return ENGINE_OK;
 }
@@ -743,29 +904,59 @@ static EngineStatus update_relations(Engine *c, int *changed)
     return ENGINE_OK;
 }
 
+/* Latch the noise step of the event's time; *changed tells whether it moved, and *next is the
+   time event that ends it (model.h, "Noise"). Without noise: no change, no time event. */
+static EngineStatus update_noise_step(Engine *c, int *changed, int *defined, double *next)
+{
+    *changed = 0;
+    *defined = 0;
+    *next = 0.0;
+#if MODEL_NW > 0
+    {
+        int64_t k = 0;
+        if (step_of_time(c, c->time, &k) != ENGINE_OK) {
+            return ENGINE_ERROR;
+        }
+        if (k != c->noise_k) {
+            c->noise_k = k;
+            c->dirty = 1;
+            *changed = 1;
+        }
+        *defined = 1;
+        *next = c->start + (double)(k + 1) * noise_step(c);
+    }
+#else
+    (void)c;
+#endif
+    return ENGINE_OK;
+}
+
 EngineStatus engine_update_discrete_states(Engine *c, const char *fn, EngineEvent *event)
 {
-    int changed;
+    int changed, stepped, timed;
+    double next;
     if (engine_enter(c, ENGINE_UPDATE_DISCRETE_STATES, fn) != ENGINE_OK) {
         return ENGINE_ERROR;
     }
     if (event == NULL) {
         return fail(c, "NULL eventInfo");
     }
-    if (update_relations(c, &changed) != ENGINE_OK) {
+    /* The step first: the relations are then latched on the new draws. */
+    if (update_noise_step(c, &stepped, &timed, &next) != ENGINE_OK || update_relations(c, &changed) != ENGINE_OK) {
         return ENGINE_ERROR;
     }
-    /* The latched relations are the only discrete states and there are no time events: the
-       iteration is over once m is stable. x never jumps, but a changed m switches the
-       right-hand side, and importers restart their solver only when told that the states
-       changed (the Modelica Association's fmusim with CVODE does so on no other flag): without
-       the restart a multistep solver carries its history across the switch. */
+    /* The latched relations and the noise step are the only discrete states, and the only time
+       events are the noise's: the iteration is over once m is stable (the step is stable after
+       one update). x never jumps, but a changed m or noise step switches the right-hand side,
+       and importers restart their solver only when told that the states changed (the Modelica
+       Association's fmusim with CVODE does so on no other flag): without the restart a
+       multistep solver carries its history across the switch. */
     event->discrete_states_need_update = changed;
     event->terminate_simulation = 0;
     event->nominals_of_states_changed = 0;
-    event->values_of_states_changed = changed;
-    event->next_event_time_defined = 0;
-    event->next_event_time = 0.0;
+    event->values_of_states_changed = changed || stepped;
+    event->next_event_time_defined = timed;
+    event->next_event_time = next;
     return ENGINE_OK;
 }
 
@@ -792,6 +983,14 @@ EngineStatus engine_completed_integrator_step(Engine *c, const char *fn, int *en
        again. Only the importer's indicator crossings re-evaluate relations (model.h). */
     *enter_event_mode = 0;
     *terminate_simulation = 0;
+#if MODEL_NW > 0
+    /* A step that went past the noise's time event (an importer that ignored nextEventTime):
+       latch the new noise step now rather than never. */
+    {
+        int64_t k = 0;
+        *enter_event_mode = !time_step(c, c->time, &k) || k != c->noise_k;
+    }
+#endif
     return ENGINE_OK;
 }
 

@@ -7,9 +7,14 @@
  *     <id>_model(p[NP], t, x[NX], u[NU]) -> (dx[NX], y[NY], z[NZ])               (NM == 0)
  *     <id>_model(p[NP], t, x[NX], u[NU], m[NM]) -> (dx[NX], y[NY], z[NZ], r[NM])  (NM > 0)
  *
+ * and, for a model with noise (NW > 0), the same with one more input last, w[NW]:
+ *
+ *     <id>_model(p, t, x, u[, m], w[NW]) -> (dx, y, z[, r])
+ *
  * p: parameters, t: time, x: continuous states, u: inputs; dx: state derivatives, y: outputs,
  * z: event indicators; m: latched relation values, r: live relation values (see "Latched
- * relations" below). Any of NX, NU, NY, NZ may be 0. The core never knows what the
+ * relations" below); w: the standard-normal draws of the current integration step (see
+ * "Noise" below). Any of NX, NU, NY, NZ may be 0. The core never knows what the
  * model computes; everything model-specific comes from a generated "config.h", included at
  * the end of this header, that must define:
  *
@@ -20,6 +25,12 @@
  *                           the sizes above (integer literals)
  *   MODEL_NPOSITIVE         how many parameters must be > 0
  *   MODEL_STEP_DEFAULT      (MODEL_KIND_CS only) the default RK4 substep, s
+ *   MODEL_NW                how many standard-normal draws the model takes per integration
+ *                           step (0: no noise, no input w)
+ *   MODEL_NOISE_SEED        index into p of the seed parameter (-1 when MODEL_NW == 0)
+ *   MODEL_NOISE_STEP        index into p of the parameter holding the noise step h, for
+ *                           MODEL_KIND_ME and MODEL_KIND_CONTROLLER with MODEL_NW > 0; -1
+ *                           otherwise (MODEL_KIND_CS: h is the FMU's own `step`)
  *   MODEL_EVAL, MODEL_WORK, MODEL_CHECKOUT, MODEL_RELEASE, MODEL_INCREF, MODEL_DECREF
  *                           the CasADi entry points <id>_model, <id>_model_work, ... declared
  *                           by the CasADi header that config.h includes
@@ -84,6 +95,40 @@
  * on the surface when last latched. A z that leaves 0 without changing sign causes no event,
  * so a state starting on a surface leaves it in the direction its initial relations decide.
  * m is internal: it has no FMI variable.
+ *
+ * Noise (NW > 0; SPEC section 9's counter-based generator, in uint64_t arithmetic that wraps):
+ *
+ *   splitmix64(x): x += 0x9E3779B97F4A7C15; z = x; z = (z ^ (z >> 30)) * 0xBF58476D1CE4E5B9;
+ *                  z = (z ^ (z >> 27)) * 0x94D049BB133111EB; return z ^ (z >> 31)
+ *   uniform(seed, c) = ((double)(splitmix64(splitmix64(seed) + c) >> 11) + 0.5) * 2^-53
+ *   normal(seed, c)  = sqrt(-2 * log(uniform(seed, 2c))) * cos(2 * pi * uniform(seed, 2c + 1))
+ *
+ * Before every evaluation the core fills w with the draws of the current integration step k:
+ * w[i] = normal(seed, k * NW + i), i = 0..NW-1, seed = p[MODEL_NOISE_SEED] converted to
+ * uint64_t. The seed parameter must hold an integer in [0, 2^53) (it is refused otherwise, when
+ * set and at the end of initialization) and the step h must be > 0 (like the positive
+ * parameters). With t_start the experiment's start time, the step of time t is
+ *
+ *     step(t) = floor((t - t_start) / h + tol),  tol = min(0.5, 1e-9 + 1e-9 * max(1, |t|) / h)
+ *
+ * (a time within 1e-9 steps, or within the 1e-9 relative error the FMU allows an importer's
+ * communication points, of t_start + k h is in step k: at every point of that grid step(t)
+ * = round((t - t_start) / h)), and the integration step k whose draws the model sees is
+ *   - MODEL_KIND_CS: the index of the RK4 substep, counted from t_start: a communication step
+ *     from the FMU's time t0 has k0 = step(t0) and its substep j is step k0 + j, for all four
+ *     RK4 stages of it, wherever they place t; values read at a communication point t use
+ *     step(t), the substep that starts there;
+ *   - MODEL_KIND_ME: a discrete state, latched like the relations: k = step(t) at
+ *     initialization and at every fmi2NewDiscreteStates, held in continuous-time mode (the
+ *     right-hand side at the end of step k, t_start + (k + 1) h, still uses step k's draws,
+ *     its left limit). The model has a time event at every t_start + (k + 1) h:
+ *     fmi2NewDiscreteStates reports it as the next event time and, when k changed,
+ *     valuesOfContinuousStatesChanged (the right-hand side jumped, as for a relation). Should
+ *     an importer's step pass such a time anyway, fmi2CompletedIntegratorStep asks for an event;
+ *   - MODEL_KIND_CONTROLLER: k = step(t) at every evaluation, t the FMU's time (the last
+ *     communication point).
+ * A k below 0 or at 2^62 or beyond (a time before the start, a tiny h) is an error. The draws
+ * of one k are computed once and kept until k changes. w is internal: it has no FMI variable.
  */
 #ifndef GPLC_MODEL_H
 #define GPLC_MODEL_H

@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{53eeeac1-8e38-5a2c-b880-cb03b5f1bc5a}"
+#define MODEL_GUID "{4123713d-0b90-52e6-acc3-5782bfe43876}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
@@ -15,6 +15,9 @@
 #define MODEL_NZ 0
 #define MODEL_NM 0
 #define MODEL_NPOSITIVE 8
+#define MODEL_NW 0
+#define MODEL_NOISE_SEED -1
+#define MODEL_NOISE_STEP -1
 #define MODEL_STEP_DEFAULT 0.005
 #define MODEL_EVAL gplc_component_centralized_n2_cs_model
 #define MODEL_WORK gplc_component_centralized_n2_cs_model_work

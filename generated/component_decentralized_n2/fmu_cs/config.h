@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{014d9d15-5d5d-505e-bae8-960fcd367ef1}"
+#define MODEL_GUID "{2ab5456c-b1c0-54a7-8b2f-24a844b3ff99}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
@@ -15,6 +15,9 @@
 #define MODEL_NZ 0
 #define MODEL_NM 0
 #define MODEL_NPOSITIVE 8
+#define MODEL_NW 0
+#define MODEL_NOISE_SEED -1
+#define MODEL_NOISE_STEP -1
 #define MODEL_STEP_DEFAULT 0.005
 #define MODEL_EVAL gplc_component_decentralized_n2_cs_model
 #define MODEL_WORK gplc_component_decentralized_n2_cs_model_work

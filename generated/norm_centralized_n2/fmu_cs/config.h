@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{c4f471d4-9fa1-5f15-83c4-9906e21f91a1}"
+#define MODEL_GUID "{7d49ee1d-3551-570e-98d1-dc6bcbf9f876}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
@@ -15,6 +15,9 @@
 #define MODEL_NZ 0
 #define MODEL_NM 0
 #define MODEL_NPOSITIVE 8
+#define MODEL_NW 0
+#define MODEL_NOISE_SEED -1
+#define MODEL_NOISE_STEP -1
 #define MODEL_STEP_DEFAULT 0.005
 #define MODEL_EVAL gplc_norm_centralized_n2_cs_model
 #define MODEL_WORK gplc_norm_centralized_n2_cs_model_work

@@ -6,7 +6,7 @@
 #include "gplc_norm_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_decentralized_n2_cs"
-#define MODEL_GUID "{a01c6744-9263-5dbf-8dae-9b675af482d1}"
+#define MODEL_GUID "{c4889b18-c9de-565c-bcbc-ed5238908e3c}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
@@ -15,6 +15,9 @@
 #define MODEL_NZ 0
 #define MODEL_NM 0
 #define MODEL_NPOSITIVE 8
+#define MODEL_NW 0
+#define MODEL_NOISE_SEED -1
+#define MODEL_NOISE_STEP -1
 #define MODEL_STEP_DEFAULT 0.005
 #define MODEL_EVAL gplc_norm_decentralized_n2_cs_model
 #define MODEL_WORK gplc_norm_decentralized_n2_cs_model_work
