@@ -154,7 +154,8 @@ def neutral(law: Law) -> Law:
     """
     system = law.controller.system
     zero = np.zeros(law.n)
-    return Law(law.controller, system.parameter_vector(), zero, zero, law.layout, law.formulation, {}, law.row_units)
+    return Law(law.controller, system.parameter_vector(), zero, zero, law.layout, law.formulation, {}, law.row_units,
+               seed=None if law.seed is None else 0)
 
 
 def controller_law(controller: AgentController | Controller) -> Law:
@@ -163,8 +164,9 @@ def controller_law(controller: AgentController | Controller) -> Law:
     formulation = getattr(controller, "formulation", None)
     layout = Layout.agents(system.n // 2) if formulation else Layout(system.n)
     zero = np.zeros(system.n)
+    noisy = getattr(getattr(controller, "structure", None), "noise", False)
     return Law(controller, system.parameter_vector(), zero, zero, layout,
-               formulation or f"system:{system.name}", {}, ("", ""))
+               formulation or f"system:{system.name}", {}, ("", ""), seed=0 if noisy else None)
 
 
 RK4_STABLE = 2.5

@@ -15,6 +15,8 @@ generated and latched like the rest.
 
 from __future__ import annotations
 
+import math
+
 import casadi as ca
 import numpy as np
 
@@ -45,11 +47,18 @@ def uniform(seed: int, counters) -> np.ndarray:
 
 
 def normal(seed: int, counters) -> np.ndarray:
-    """normal(seed, c) = sqrt(-2 ln uniform(seed, 2c)) cos(2 pi uniform(seed, 2c + 1))."""
+    """normal(seed, c) = sqrt(-2 ln uniform(seed, 2c)) cos(2 pi uniform(seed, 2c + 1)).
+
+    ln and cos come from the C library (Python's math), as in the FMUs: numpy's own log differs
+    from it in the last bit for a few values in a thousand, and the draws must be the same bits.
+    """
     c = np.asarray(counters, np.uint64)
     with np.errstate(over="ignore"):
         two_c = c * np.uint64(2)
-        return np.sqrt(-2.0 * np.log(uniform(seed, two_c))) * np.cos(2.0 * np.pi * uniform(seed, two_c + np.uint64(1)))
+        first, second = uniform(seed, two_c), uniform(seed, two_c + np.uint64(1))
+    log = np.fromiter(map(math.log, first), float, first.size)
+    cos = np.fromiter(map(math.cos, 2.0 * np.pi * second), float, second.size)
+    return np.sqrt(-2.0 * log) * cos
 
 
 def draws(seed: int, k: int, n_draws: int) -> np.ndarray:

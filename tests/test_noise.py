@@ -116,3 +116,23 @@ def test_different_seeds_draw_differently_and_a_seed_repeats(tmp_path):
     other = _run(_scenario(tmp_path, "force_noise = 0.3\nseed = 2"))
     np.testing.assert_array_equal(one.q, again.q)
     assert np.abs(one.q - other.q).max() > 1e-4
+
+
+def test_python_and_the_fmus_draw_the_same_noise(tmp_path):
+    """SPEC 9: every backend draws the same numbers; fmu-cs runs the same RK4 on them."""
+    scenario = _scenario(tmp_path, "force_noise = 0.3\nposition_noise = 0.02\nvelocity_noise = 0.01\n"
+                                   "model_mass = 2.2\nseed = 5")
+    python, cs = _run(scenario), _run(scenario, "fmu-cs")
+    for name in ("q", "qd", "control_force", "applied_force", "energy"):
+        np.testing.assert_allclose(getattr(cs, name), getattr(python, name), rtol=0, atol=1e-9, err_msg=name)
+    me = _run(scenario, "fmu-me")  # the same draws, integrated by CVODE with a time event per step
+    assert np.abs(me.q - python.q).max() < 0.01  # measured 2e-3 m: RK4's error at step 0.01 s
+    co = _run(scenario, "fmu-cosim")  # the controller draws at its sample times, the plant holds
+    assert np.abs(co.q - python.q).max() < 0.2
+    assert np.abs(python.applied_force - _run(_scenario(tmp_path, "", mass=2.0)).applied_force).max() > 0.1
+
+
+def test_numpy_draws_are_the_c_library_bits():
+    """The FMUs compute ln and cos with the C library: so must the Python side, to the bit."""
+    counters = np.arange(20000, dtype=np.uint64)
+    assert list(normal(3, counters)) == [normal_spec(3, int(c)) for c in counters]
