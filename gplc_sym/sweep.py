@@ -137,7 +137,8 @@ def local_client(workers: int | None = None):
     n = available_workers() if workers is None else int(workers)
     with dask.config.set(CLUSTER_CONFIG), _sigint_ignored():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
-                               silence_logs=logging.ERROR)
+                               scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # no dashboard; its HTTP
+                               silence_logs=logging.ERROR)                           # port never collides
     try:
         client = Client(cluster)
         try:
