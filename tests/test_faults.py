@@ -563,8 +563,6 @@ XFAIL_NON_FINITE = {
     ("mid-run", "fmu-me"): "product bug: fmu-me stops at t = 0 (CVode's first Jacobian) with fmpy's "
                            "'fmi2SetContinuousStates failed', naming no time (and the agent only when the FMU's "
                            "log, cut to its last 8 lines, still holds it), and fmpy's callback tracebacks on stderr",
-    ("energy", "fmu-me"): "product bug: fmu-me fails with fmpy's 'fmi2SetContinuousStates failed ... called in "
-                          "state error', naming no time, and fmpy's callback tracebacks on stderr",
 }
 BACKENDS = ("python", "fmu-cs", "fmu-me")
 
