@@ -558,8 +558,6 @@ NON_FINITE = {
     "energy": ("velocity = [-7.9600, -0.7987]\nbuffer = 1e200", 8.0, 0.005, False),
 }
 XFAIL_NON_FINITE = {
-    ("mid-run", "fmu-cs"): "product bug: the FMU's message names a constraint row (constraint[0].value = -inf), "
-                           "not the agent",
     ("mid-run", "fmu-me"): "product bug: fmu-me stops at t = 0 (CVode's first Jacobian) with fmpy's "
                            "'fmi2SetContinuousStates failed', naming no time (and the agent only when the FMU's "
                            "log, cut to its last 8 lines, still holds it), and fmpy's callback tracebacks on stderr",

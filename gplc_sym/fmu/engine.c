@@ -453,6 +453,10 @@ static EngineStatus evaluate(Engine *c, double t, const double *x, double *dx)
     draw(c);
     c->arg[MODEL_NM > 0 ? 5 : 4] = c->noise;
 #endif
+    /* A state that overflowed is the cause of whatever follows: name it (and its agent) first. */
+    if (check_finite(c, t, x, MODEL_NX, VR_X, NULL) != ENGINE_OK) {
+        return ENGINE_ERROR;
+    }
     if (MODEL_EVAL(c->arg, c->res, c->iw, c->w, c->mem) != 0) {
         return fail(c, "the generated model failed at t=%.17g", t);
     }

@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{4123713d-0b90-52e6-acc3-5782bfe43876}"
+#define MODEL_GUID "{c05639b4-b4c9-56ec-ae82-5a527be2b6df}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

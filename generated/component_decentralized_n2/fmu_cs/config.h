@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{2ab5456c-b1c0-54a7-8b2f-24a844b3ff99}"
+#define MODEL_GUID "{c0e1382e-6073-515f-8975-c1422ce08dd0}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
