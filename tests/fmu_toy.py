@@ -16,6 +16,8 @@ import dataclasses
 
 import casadi as ca
 import numpy as np
+import pytest
+from fmpy.fmi1 import FMICallException
 
 from gplc_sym.fmu import ModelInfo, Variable
 
@@ -265,3 +267,27 @@ def wide_controller(identifier: str, n_noise: int) -> tuple[ModelInfo, ca.Functi
                            ["p", "t", "x", "u", "w"], ["dx", "y", "z"])
     outputs = (Variable("first", "w[0] + u"), Variable("last", f"w[{n_noise - 1}]"))
     return dataclasses.replace(info, n_noise=n_noise, outputs=outputs), function
+
+
+FMI_ERROR = 3
+
+
+def start(fmu, parameters: dict[int, float] | None = None, start_time: float = 0.0, reset: bool = False) -> None:
+    """(reset() and) initialize an FMU instance with the given parameter values by reference."""
+    if reset:
+        fmu.reset()
+    fmu.setupExperiment(startTime=start_time)
+    if parameters:
+        fmu.setReal(list(parameters), list(parameters.values()))
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+
+
+def fails(call, capsys, message: str) -> None:
+    """`call` must fail with fmi2Error and log `message` (fmpy prints the FMU's log)."""
+    capsys.readouterr()
+    with pytest.raises(FMICallException) as failure:
+        call()
+    assert failure.value.status == FMI_ERROR
+    logged = capsys.readouterr().out
+    assert message in logged, logged

@@ -119,22 +119,10 @@ def relays(built):
 
 def _start(fmu, parameters: dict[int, float] | None = None) -> None:
     """reset() and initialize with the given parameter values."""
-    fmu.reset()
-    fmu.setupExperiment(startTime=0.0)
-    if parameters:
-        fmu.setReal(list(parameters), list(parameters.values()))
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu_toy.start(fmu, parameters, reset=True)
 
 
-def _fails(call, capsys, message: str) -> None:
-    """`call` must fail with fmi2Error and log `message`."""
-    capsys.readouterr()
-    with pytest.raises(FMICallException) as failure:
-        call()
-    assert failure.value.status == FMI_ERROR
-    logged = capsys.readouterr().out
-    assert message in logged, logged
+_fails = fmu_toy.fails
 
 
 # ---------------------------------------------------------------- codegen

@@ -10,6 +10,7 @@ from gplc_sym.noise import draws, normal, uniform
 from gplc_sym.record import Samples
 from gplc_sym.run import samples_for
 from gplc_sym.scenario import load_scenario
+from test_noise_draws import normal as normal_spec, splitmix64, uniform as uniform_spec
 
 MASK = (1 << 64) - 1
 SCENARIO = """
@@ -37,23 +38,6 @@ goal = [-3.0, 0.0]
 position = [0.0, -3.0]
 velocity = [0.0, 0.5]
 """
-
-
-def splitmix64(x: int) -> int:
-    """SPEC 9, word for word, in Python integers masked to 64 bits."""
-    x = (x + 0x9E3779B97F4A7C15) & MASK
-    z = x
-    z = ((z ^ (z >> 30)) * 0xBF58476D1CE4E5B9) & MASK
-    z = ((z ^ (z >> 27)) * 0x94D049BB133111EB) & MASK
-    return z ^ (z >> 31)
-
-
-def uniform_spec(seed: int, c: int) -> float:
-    return ((splitmix64((splitmix64(seed) + c) & MASK) >> 11) + 0.5) * 2.0 ** -53
-
-
-def normal_spec(seed: int, c: int) -> float:
-    return math.sqrt(-2 * math.log(uniform_spec(seed, 2 * c))) * math.cos(2 * math.pi * uniform_spec(seed, 2 * c + 1))
 
 
 @pytest.mark.parametrize("seed", [0, 1, 7, 2 ** 32 + 5, 2 ** 53 - 1, MASK])

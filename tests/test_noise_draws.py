@@ -237,20 +237,10 @@ def loaded(built, request):
 
 
 def _start(fmu, parameters: dict[int, float] | None = None, start: float = 0.0) -> None:
-    fmu.setupExperiment(startTime=start)
-    if parameters:
-        fmu.setReal(list(parameters), list(parameters.values()))
-    fmu.enterInitializationMode()
-    fmu.exitInitializationMode()
+    fmu_toy.start(fmu, parameters, start_time=start)
 
 
-def _fails(call, capsys, message: str) -> None:
-    capsys.readouterr()
-    with pytest.raises(FMICallException) as failure:
-        call()
-    assert failure.value.status == FMI_ERROR
-    logged = capsys.readouterr().out
-    assert message in logged, logged
+_fails = fmu_toy.fails
 
 
 def _rk4_constant(x: float, h: float, w: float) -> float:
