@@ -25,6 +25,9 @@ that is not settable or a value the scenario refuses is bad input (exit 2), nami
 file, the key and the value. A run is identified by its combination: its run id is the text
 ``key=value`` of each grid key in file order, then ``seed=S`` with [random], joined by ``_``
 (``omega=1.5_zeta=0.5_seed=3``; a value that is not a plain file-name piece gets a hash suffix).
+Workers receive the scenario as parsed TOML, so runs in memory need no shared files; with
+keep_runs a worker writes its run's file itself (through `run.run_scenario`, so the result-file
+rules of SPEC 5 hold), and on an existing cluster DIR must then be a path every worker sees.
 
 DIR/summary.h5, written by the client alone as results arrive, one row per run, flushed per
 row (root attribute ``rows`` counts the rows committed; a row is committed after all its columns
@@ -131,14 +134,19 @@ def _sigint_ignored():
 
 @contextmanager
 def local_client(workers: int | None = None):
-    """A Client of a new LocalCluster: `workers` processes (default: the cores), one thread each."""
+    """A Client of a new LocalCluster: `workers` processes (default: the cores), one thread each.
+
+    Dask's own log stays quiet below CRITICAL: a run's failure comes back as its result, and a
+    sweep stopped mid-run closes workers that are still computing, which Dask would report as
+    lost heartbeats with tracebacks.
+    """
     import dask
     from distributed import Client, LocalCluster
     n = available_workers() if workers is None else int(workers)
     with dask.config.set(CLUSTER_CONFIG), _sigint_ignored():
         cluster = LocalCluster(n_workers=n, threads_per_worker=1, processes=True, dashboard_address=None,
                                scheduler_kwargs={"dashboard_address": "127.0.0.1:0"},  # no dashboard; its HTTP
-                               silence_logs=logging.ERROR)                           # port never collides
+                               silence_logs=logging.CRITICAL)                        # port never collides
     try:
         client = Client(cluster)
         try:
@@ -1015,7 +1023,8 @@ class SweepStats:
         rate = f", {self.executed / self.elapsed:.3g} runs/s" if self.executed and self.elapsed > 0 else ""
         skipped = f"; {self.skipped} already in the summary" if self.skipped else ""
         return (f"{self.summary}: {self.executed} runs ({self.ok} ok, {self.failed} failed) in {self.elapsed:.1f} s "
-                f"on {self.workers} workers{rate}{skipped}; {self.skipped + self.executed} of {self.planned} done")
+                f"on {self.workers} worker{'' if self.workers == 1 else 's'}{rate}{skipped}; "
+                f"{self.skipped + self.executed} of {self.planned} done")
 
 
 def sweep_command(sweep: Sweep, out: Path, scheduler: str | None = None, workers: int | None = None,
@@ -1045,8 +1054,11 @@ def execute_sweep(sweep: Sweep, out: Path, client, progress: bool = True) -> Swe
         futures: list = []
 
         def submit(combinations: list[Combination]) -> list:
-            batch = [client.submit(run_one, sweep.task(c, out), key=f"gplc-run-{c.run_id}-{os.urandom(4).hex()}",
-                                   pure=False) for c in combinations]
+            if not combinations:
+                return []
+            tag = os.urandom(4).hex()  # one sweep's keys never meet another's on a shared scheduler
+            batch = client.map(run_one, [sweep.task(c, out) for c in combinations],
+                               key=[f"gplc-run-{c.run_id}-{tag}" for c in combinations], pure=False)
             submitted.update((f.key, c) for f, c in zip(batch, combinations))
             futures.extend(batch)
             return batch

@@ -182,6 +182,14 @@ def test_bad_options_and_folders_exit_2(folder, local, tmp_path, capsys, monkeyp
     assert not (tmp_path / "a").exists() and not (tmp_path / "c").exists()
 
 
+def _group_alive(group: int) -> bool:
+    try:
+        os.killpg(group, 0)
+        return True
+    except ProcessLookupError:
+        return False
+
+
 def _stop(process: subprocess.Popen) -> None:
     if process.poll() is None:
         os.killpg(process.pid, signal.SIGTERM)
@@ -222,7 +230,7 @@ def scheduler(tmp_path, request):
 def test_existing_cluster_gives_the_same_summary(scheduler, local, folder, capsys):
     out = folder / "remote"
     code, stdout, _ = sweep(capsys, folder, "sweep.toml", out, "--scheduler", scheduler)
-    assert code == 0 and "8 runs (8 ok, 0 failed)" in stdout and "on 1 workers" in stdout
+    assert code == 0 and "8 runs (8 ok, 0 failed)" in stdout and "on 1 worker," in stdout
     remote, here = by_run(out), by_run(local)
     strip = lambda row: {k: v for k, v in row.items() if k != "elapsed"}
     assert {run: strip(row) for run, row in remote.items()} == {run: strip(here[run]) for run in remote}
@@ -244,3 +252,36 @@ def test_run_ids():
     odd = S.run_id([("buffer", [6.0, 3.0])])
     assert odd.startswith("buffer=-6.0-3.0-") and odd != S.run_id([("buffer", [6.0, 3.5])])
     assert S.run_id([]) == "run"
+
+
+def test_sigint_stops_between_rows_and_a_rerun_finishes(folder, capsys):
+    """Ctrl-C in a terminal reaches the whole process group: the sweep stops with exit 1, its
+    summary readable, no process left behind, and the same command does exactly the rest."""
+    (folder / "headon4.toml").write_text(scenario_text().replace("duration = 1.0", "duration = 4.0", 1))
+    (folder / "long.toml").write_text(sweep_text({"omega": [1.0, 1.5, 2.0, 2.5, 3.0], "zeta": [0.5, 1.1]}, seeds=None)
+                                      .replace("headon.toml", "headon4.toml"))
+    out = folder / "long"
+    process = subprocess.Popen([sys.executable, "-m", "gplc_sym.cli", "sweep", str(folder / "long.toml"), "--out",
+                                str(out), "--workers", "2"], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True, start_new_session=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not ((out / "summary.h5").exists() and S.read_summary(out / "summary.h5")):
+            assert process.poll() is None and time.monotonic() < deadline, process.communicate()
+            time.sleep(0.05)
+        os.killpg(process.pid, signal.SIGINT)
+        stdout, stderr = process.communicate(timeout=60)
+    finally:
+        _stop(process)
+    assert process.returncode == 1 and "interrupted: stopped by SIGINT" in stderr, stderr
+    assert "Traceback" not in stderr
+    deadline = time.monotonic() + 10  # the workers went with the client (reaped once it is gone)
+    while _group_alive(process.pid):
+        assert time.monotonic() < deadline, "worker processes outlived the interrupted sweep"
+        time.sleep(0.1)
+    kept = by_run(out)
+    assert 0 < len(kept) < 10 and all(row["status"] == "ok" for row in kept.values())
+    code, stdout, _ = sweep(capsys, folder, "long.toml", out, "--workers", "2")
+    assert code == 0 and f": {10 - len(kept)} runs ({10 - len(kept)} ok" in stdout
+    rows = S.read_summary(out / "summary.h5")
+    assert len(rows) == 10 and len({row["run"] for row in rows}) == 10
