@@ -178,6 +178,7 @@ def sweep_client(scheduler: str | None = None, workers: int | None = None):
 
 _SHARED: dict[int, tuple[Any, Any]] = {}
 """Local clusters that `parallel_map` reuses across calls, by worker count, closed at exit."""
+_AT_EXIT: list[bool] = []
 
 
 def shared_client(workers: int):
@@ -189,17 +190,20 @@ def shared_client(workers: int):
     entry = _SHARED.get(workers)
     if entry is not None and entry[1].status == "running":
         return entry[1]
-    if not _SHARED:
+    if entry is not None:  # its cluster went away: let its context go too
+        close_shared_clients(workers)
+    if not _AT_EXIT:
         atexit.register(close_shared_clients)
+        _AT_EXIT.append(True)
     context = local_client(workers)
     _SHARED[workers] = (context, context.__enter__())
     return _SHARED[workers][1]
 
 
-def close_shared_clients() -> None:
-    """Stop the clusters `shared_client` started (also done at interpreter exit)."""
-    while _SHARED:
-        _, (context, _client) = _SHARED.popitem()
+def close_shared_clients(workers: int | None = None) -> None:
+    """Stop the clusters `shared_client` started, or the one of `workers` (all: at interpreter exit)."""
+    for count in [workers] if workers is not None else list(_SHARED):
+        context, _client = _SHARED.pop(count)
         try:
             context.__exit__(None, None, None)
         except Exception:  # shutting down: a cluster that is already gone is fine
@@ -725,6 +729,7 @@ class SummaryWriter:
             if dataset.shape[0] != self.rows:
                 dataset.resize(self.rows, axis=0)
         self.done = set(handle["run"].asstr()[: self.rows]) if self.rows else set()
+        self.last_status = ""
 
     # -- opening
 
@@ -924,7 +929,7 @@ def _stored(value: Any, dataset) -> Any:
     null = dataset.attrs["null"]
     if dataset.ndim == 2:
         row = np.full(dataset.shape[1], np.nan)
-        for i, item in enumerate(value or ()):
+        for i, item in enumerate(list(value or ())[: dataset.shape[1]]):
             row[i] = np.nan if item is None else float(item)
         return row
     if value is None:
