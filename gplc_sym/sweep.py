@@ -700,6 +700,7 @@ MEASURES: dict[str, tuple[str, str]] = {
 """The `gplc metrics` measures and their columns; a measure metrics adds later gets a column
 on first sight (float64, or int64 for integers), null in the rows before it."""
 PER_AGENT = ("arrival_time",)
+FIXED_COLUMNS = ("run", "seed", "status", "message", "elapsed")
 CHUNK_ROWS = 256
 
 
@@ -725,11 +726,17 @@ class SummaryWriter:
     def __init__(self, handle, path: Path, sweep: Sweep):
         self.handle, self.path, self.sweep = handle, path, sweep
         self.rows = int(handle.attrs["rows"])
-        for dataset in _datasets(handle):  # a row cut short by a kill is not committed: drop it
-            if dataset.shape[0] != self.rows:
-                dataset.resize(self.rows, axis=0)
         self.done = set(handle["run"].asstr()[: self.rows]) if self.rows else set()
         self.last_status = ""
+        # Entries past `rows` (room made ahead, or a row cut short by a kill) are not committed:
+        # they are written over. The datasets and their nulls are looked up once, not per row.
+        self.fixed = {name: _Column(handle[name]) for name in FIXED_COLUMNS}
+        self.grid = [_Column(handle["grid"][key]) for key in sweep.grid_keys]
+        self.measures = {name: _Column(dataset) for name, dataset in handle["measures"].items()}
+        self.room = min(column.dataset.shape[0] for column in self._columns())
+
+    def _columns(self) -> list["_Column"]:
+        return [*self.fixed.values(), *self.grid, *self.measures.values()]
 
     # -- opening
 
@@ -785,27 +792,35 @@ class SummaryWriter:
         self.close()
 
     def close(self) -> None:
+        """Cut every dataset to the committed rows and close the file."""
         if self.handle.id.valid:
-            self.handle.close()
+            try:
+                for column in self._columns():
+                    column.dataset.resize(self.rows, axis=0)
+            finally:
+                self.handle.close()
 
     # -- writing
 
     def append(self, combination: Combination, result: dict) -> None:
         """One run's row, every column written before the row count commits it, then flushed."""
         handle, n = self.handle, self.rows
+        measured = result.get("metrics") or {}
+        for name in measured:
+            if name not in self.measures:
+                self.measures[name] = _Column(_measure_column(handle["measures"], name, measured[name], self.room))
+        if n >= self.room:  # room for the next CHUNK_ROWS rows, cut back to `rows` on close
+            self.room = n + CHUNK_ROWS
+            for column in self._columns():
+                column.dataset.resize(self.room, axis=0)
         values = {"run": combination.run_id, "seed": combination.seed, "status": result["status"],
                   "message": result.get("message") or "", "elapsed": _float(result.get("elapsed"))}
         for name, value in values.items():
-            _put(handle[name], n, value)
-        for key, value in zip(self.sweep.grid_keys, combination.values):
-            dataset = handle["grid"][key]
-            _put(dataset, n, toml_value(value) if dataset.attrs.get("toml", 0) else value)
-        measured = result.get("metrics") or {}
-        for name in measured:
-            if name not in handle["measures"]:
-                _measure_column(handle["measures"], name, measured[name], n)
-        for name, dataset in handle["measures"].items():
-            _put(dataset, n, _stored(measured.get(name), dataset))
+            self.fixed[name].dataset[n] = value
+        for column, value in zip(self.grid, combination.values):
+            column.dataset[n] = toml_value(value) if column.toml else value
+        for name, column in self.measures.items():
+            column.dataset[n] = column.stored(measured.get(name))
         handle.attrs["rows"] = n + 1
         handle.flush()
         self.rows, self.last_status = n + 1, values["status"]
@@ -913,30 +928,32 @@ def _measure_column(group, name: str, value: Any, rows: int):
     return _column(group, name, "float64", "", FLOAT_NULL, f"gplc metrics: {name}", None, rows)
 
 
-def _datasets(handle) -> list:
-    out = []
-    handle.visititems(lambda _, item: out.append(item) if hasattr(item, "shape") else None)
-    return out
+@dataclass
+class _Column:
+    """A summary dataset with what writing a row to it needs, read once."""
 
+    dataset: Any
+    null: Any = None
+    toml: bool = False
+    width: int | None = None
 
-def _put(dataset, row: int, value: Any) -> None:
-    dataset.resize(row + 1, axis=0)
-    dataset[row] = value
+    def __post_init__(self) -> None:
+        attrs = self.dataset.attrs
+        self.null = attrs["null"] if "null" in attrs else None
+        self.toml = bool(attrs.get("toml", 0))
+        self.width = self.dataset.shape[1] if self.dataset.ndim == 2 else None
+        self.integer = self.dataset.dtype.kind == "i"
 
-
-def _stored(value: Any, dataset) -> Any:
-    """A measure as its column stores it: null (None) as the column's null, lists padded with NaN."""
-    null = dataset.attrs["null"]
-    if dataset.ndim == 2:
-        row = np.full(dataset.shape[1], np.nan)
-        for i, item in enumerate(list(value or ())[: dataset.shape[1]]):
-            row[i] = np.nan if item is None else float(item)
-        return row
-    if value is None:
-        return null
-    if isinstance(value, (list, tuple, dict, str)):  # a measure of a shape its column cannot hold
-        return null
-    return int(value) if dataset.dtype.kind == "i" else float(value)
+    def stored(self, value: Any) -> Any:
+        """A measure as the column stores it: null (None) as the column's null, lists padded with NaN."""
+        if self.width is not None:
+            row = np.full(self.width, np.nan)
+            for i, item in enumerate(list(value or ())[: self.width]):
+                row[i] = np.nan if item is None else float(item)
+            return row
+        if value is None or isinstance(value, (list, tuple, dict, str)):  # null, or a shape it cannot hold
+            return self.null
+        return int(value) if self.integer else float(value)
 
 
 def _float(value: Any) -> float:
@@ -1080,9 +1097,12 @@ def execute_sweep(sweep: Sweep, out: Path, client, progress: bool = True) -> Swe
                     if not finished:
                         time.sleep(POLL)
                         continue
+                    returned = [f for f in finished if f.status == "finished"]
+                    results = dict(zip((f.key for f in returned), client.gather(returned)))  # one round trip
                     for future in finished:
                         combination = submitted[future.key]
-                        summary.append(combination, _outcome(future, combination))  # no signal acts inside
+                        result = results[future.key] if future.key in results else _outcome(future, combination)
+                        summary.append(combination, result)  # no signal acts inside: the handler only records
                         stats.count(summary.last_status)
                         bar.update()
                         waiting -= 1

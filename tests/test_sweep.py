@@ -86,6 +86,7 @@ def test_rows_equal_single_runs(local, folder, tmp_path, capsys):
 
 
 def test_summary_layout(local):
+    """Datasets cut to the committed rows when the writer closes."""
     with h5py.File(local / "summary.h5", "r") as f:
         assert f.attrs["format"] == "gplc-sweep" and f.attrs["format_version"] == 1 and f.attrs["rows"] == 8
         assert json.loads(f.attrs["grid_keys"]) == ["omega", "zeta"] and f.attrs["seeds"] == SEEDS

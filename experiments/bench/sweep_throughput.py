@@ -15,7 +15,9 @@ DIR/summary.h5. For each worker count:
   overhead    per run - in worker: scheduling, transfer of the task and its metrics, the summary
               row, the idle tail at the end; and per run - alone: everything the sweep adds;
   CPU / wall  CPU seconds the worker processes used over wall x N: below 100 %, the workers
-              waited (for the scheduler, or for cores that other work on the machine took).
+              waited (for the scheduler, or for cores that other work on the machine took);
+  client CPU  CPU time of this process (the scheduler of the local cluster, the client, the
+              summary writer) per run: it shares the cores with the workers.
 Then the ratio of 2-worker to 1-worker throughput (target >= 1.7 on 2 cores). The best of R
 repeats per worker count (the least disturbed on a shared machine); the load average is printed
 with the results because other work on the machine takes cores from the workers.
@@ -72,14 +74,15 @@ def timed_sweep(sweep: S.Sweep, folder: Path, workers: int, repeats: int) -> dic
         client.run(S.run_one, sweep.task(sweep.runs[0], folder))  # every worker: derive, build, load
         for repeat in range(repeats):
             out = folder / f"w{workers}_{repeat}"
-            before = client.run(time.process_time)
+            before, mine = client.run(time.process_time), time.process_time()
             stats = S.execute_sweep(sweep, out, client, progress=False)
-            after = client.run(time.process_time)
+            after, mine = client.run(time.process_time), time.process_time() - mine
             rows = S.read_summary(out / S.SUMMARY_NAME)
             assert stats.ok == len(sweep.runs) and len(rows) == len(sweep.runs), stats.line()
             result = {"workers": workers, "wall": stats.elapsed, "runs": len(rows),
                       "in_worker": statistics.fmean(r["elapsed"] for r in rows),
-                      "cpu_share": sum(after[w] - before[w] for w in after) / (stats.elapsed * workers)}
+                      "cpu_share": sum(after[w] - before[w] for w in after) / (stats.elapsed * workers),
+                      "client_cpu": mine / len(rows)}
             if best is None or result["wall"] < best["wall"]:
                 best = result
     best["runs_per_s"] = best["runs"] / best["wall"]
@@ -105,12 +108,12 @@ def main(argv: list[str] | None = None) -> int:
           f"{S.available_workers()} cores, load average {os.getloadavg()[0]:.2f}")
     print(f"one run alone in this process: {single * 1e3:.1f} ms")
     print(f"| workers | wall [s] | runs/s | per run [ms] | in worker [ms] | overhead vs in worker [ms] "
-          f"| overhead vs alone [ms] | worker CPU / wall |")
-    print("|---:|---:|---:|---:|---:|---:|---:|---:|")
+          f"| overhead vs alone [ms] | worker CPU / wall | client CPU per run [ms] |")
+    print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in results:
         print(f"| {r['workers']} | {r['wall']:.2f} | {r['runs_per_s']:.2f} | {r['per_run'] * 1e3:.1f} | "
               f"{r['in_worker'] * 1e3:.1f} | {(r['per_run'] - r['in_worker']) * 1e3:.1f} | "
-              f"{(r['per_run'] - single) * 1e3:.1f} | {r['cpu_share']:.0%} |")
+              f"{(r['per_run'] - single) * 1e3:.1f} | {r['cpu_share']:.0%} | {r['client_cpu'] * 1e3:.1f} |")
     verdict = "meets" if ratio >= TARGET_RATIO else "misses"
     print(f"throughput ratio 2 / 1 workers: {ratio:.2f}x ({verdict} the target {TARGET_RATIO}x)")
     if args.json:
