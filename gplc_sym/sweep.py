@@ -30,8 +30,9 @@ keep_runs a worker writes its run's file itself (through `run.run_scenario`, so 
 rules of SPEC 5 hold), and on an existing cluster DIR must then be a path every worker sees.
 
 DIR/summary.h5, written by the client alone as results arrive, one row per run, flushed per
-row (root attribute ``rows`` counts the rows committed; a row is committed after all its columns
-are written, and a reader takes the first ``rows`` entries of every dataset):
+row. Root attribute ``rows`` counts the committed rows: a row is committed once all its columns
+are written. The datasets grow a chunk ahead and are cut to ``rows`` when the sweep ends; after
+a kill they may hold more, so a reader takes the first ``rows`` entries (`read_summary` does):
 
 - root attributes: ``format`` = "gplc-sweep", ``format_version`` = 1, ``gplc_sym_version``,
   ``created``, ``backend``, ``scenario`` (the path as the sweep file gives it),
