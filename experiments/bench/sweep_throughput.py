@@ -18,9 +18,12 @@ DIR/summary.h5. For each worker count:
               waited (for the scheduler, or for cores that other work on the machine took);
   client CPU  CPU time of this process (the scheduler of the local cluster, the client, the
               summary writer) per run: it shares the cores with the workers.
+  plain       the control: 1 and 2 plain processes (no Dask, no summary) running the same runs
+              at the same time; their ratio is what the machine gives right now.
 Then the ratio of 2-worker to 1-worker throughput (target >= 1.7 on 2 cores). The best of R
-repeats per worker count (the least disturbed on a shared machine); the load average is printed
-with the results because other work on the machine takes cores from the workers.
+repeats per worker count (the least disturbed on a shared machine), the two counts taking turns;
+the load average is printed with the results because other work on the machine takes cores from
+the workers (the CPU / wall column shows how much).
 """
 
 from __future__ import annotations
@@ -29,9 +32,11 @@ import argparse
 import json
 import os
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
+from contextlib import ExitStack
 from pathlib import Path
 
 import numpy as np
@@ -67,27 +72,63 @@ def alone(sweep: S.Sweep, folder: Path, repeats: int) -> float:
     return min(times)
 
 
-def timed_sweep(sweep: S.Sweep, folder: Path, workers: int, repeats: int) -> dict:
-    """The best of `repeats` sweeps on one warmed LocalCluster of `workers` processes."""
-    best = None
-    with S.local_client(workers) as client:
-        client.run(S.run_one, sweep.task(sweep.runs[0], folder))  # every worker: derive, build, load
+def timed_sweep(sweep: S.Sweep, folder: Path, client, workers: int, repeat: int) -> dict:
+    """One sweep on a warmed LocalCluster of `workers` processes, into a fresh folder."""
+    out = folder / f"w{workers}_{repeat}"
+    before, mine = client.run(time.process_time), time.process_time()
+    stats = S.execute_sweep(sweep, out, client, progress=False)
+    after, mine = client.run(time.process_time), time.process_time() - mine
+    rows = S.read_summary(out / S.SUMMARY_NAME)
+    assert stats.ok == len(sweep.runs) and len(rows) == len(sweep.runs), stats.line()
+    return {"workers": workers, "wall": stats.elapsed, "runs": len(rows),
+            "in_worker": statistics.fmean(r["elapsed"] for r in rows),
+            "cpu_share": sum(after[w] - before[w] for w in after) / (stats.elapsed * workers),
+            "client_cpu": mine / len(rows), "runs_per_s": len(rows) / stats.elapsed,
+            "per_run": stats.elapsed * workers / len(rows)}
+
+
+def timed_sweeps(sweep: S.Sweep, folder: Path, counts: tuple[int, ...], repeats: int) -> list[dict]:
+    """The best of `repeats` sweeps per worker count, the counts taking turns so that a change of
+    load on the machine meets them alike; every cluster started and warmed before any clock runs."""
+    with ExitStack() as stack:
+        clients = {n: stack.enter_context(S.local_client(n)) for n in counts}
+        for client in clients.values():
+            client.run(S.run_one, sweep.task(sweep.runs[0], folder))  # every worker: derive, build, load
+        best: dict[int, dict] = {}
         for repeat in range(repeats):
-            out = folder / f"w{workers}_{repeat}"
-            before, mine = client.run(time.process_time), time.process_time()
-            stats = S.execute_sweep(sweep, out, client, progress=False)
-            after, mine = client.run(time.process_time), time.process_time() - mine
-            rows = S.read_summary(out / S.SUMMARY_NAME)
-            assert stats.ok == len(sweep.runs) and len(rows) == len(sweep.runs), stats.line()
-            result = {"workers": workers, "wall": stats.elapsed, "runs": len(rows),
-                      "in_worker": statistics.fmean(r["elapsed"] for r in rows),
-                      "cpu_share": sum(after[w] - before[w] for w in after) / (stats.elapsed * workers),
-                      "client_cpu": mine / len(rows)}
-            if best is None or result["wall"] < best["wall"]:
-                best = result
-    best["runs_per_s"] = best["runs"] / best["wall"]
-    best["per_run"] = best["wall"] * workers / best["runs"]
-    return best
+            for n, client in clients.items():
+                result = timed_sweep(sweep, folder, client, n, repeat)
+                if n not in best or result["wall"] < best[n]["wall"]:
+                    best[n] = result
+    return [best[n] for n in counts]
+
+
+def plain_processes(sweep_path: Path, folder: Path, n: int, runs: int) -> dict:
+    """The machine's own parallelism, no engine: `n` plain processes, each warmed, then all at
+    once running its share of the sweep's runs in a loop (`--plain`); wall = the slowest loop."""
+    shares = [range(k, runs, n) for k in range(n)]
+    children = [subprocess.Popen([sys.executable, __file__, "--plain", str(sweep_path), str(folder),
+                                  ",".join(map(str, share))], stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+                for share in shares]
+    for child in children:
+        assert child.stdout.readline().strip() == "ready"
+    for child in children:
+        child.stdin.write("go\n")
+        child.stdin.flush()
+    wall = max(float(child.communicate()[0]) for child in children)
+    return {"workers": n, "wall": wall, "runs": runs, "runs_per_s": runs / wall, "per_run": wall * n / runs}
+
+
+def plain_child(sweep_path: str, folder: str, indices: str) -> None:
+    sweep = S.load_sweep(sweep_path)
+    tasks = [sweep.task(sweep.runs[int(i)], Path(folder)) for i in indices.split(",")]
+    S.run_one(tasks[0])  # warm: derive, build, load
+    print("ready", flush=True)
+    sys.stdin.readline()
+    start = time.perf_counter()
+    for task in tasks:
+        assert S.run_one(task)["status"] == "ok"
+    print(time.perf_counter() - start, flush=True)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -96,14 +137,21 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--runs", type=int, default=40)
     parser.add_argument("--repeats", type=int, default=2)
     parser.add_argument("--json", type=Path)
+    parser.add_argument("--plain", nargs=3, metavar=("SWEEP", "FOLDER", "INDICES"), help=argparse.SUPPRESS)
     args = parser.parse_args(argv)
+    if args.plain:
+        plain_child(*args.plain)
+        return 0
     with tempfile.TemporaryDirectory(prefix="gplc-sweep-bench-") as scratch:
         folder = Path(scratch)
         os.environ["XDG_CACHE_HOME"] = str(folder / "cache")  # FMUs from the current sources; workers inherit it
-        sweep = S.load_sweep(sweep_file(folder, args.backend, args.runs))
+        path = sweep_file(folder, args.backend, args.runs)
+        sweep = S.load_sweep(path)
         single = alone(sweep, folder, max(3, args.repeats))
-        results = [timed_sweep(sweep, folder, workers, args.repeats) for workers in (1, 2)]
+        results = timed_sweeps(sweep, folder, (1, 2), args.repeats)
+        plain = [plain_processes(path, folder, n, len(sweep.runs)) for n in (1, 2)]
     ratio = results[1]["runs_per_s"] / results[0]["runs_per_s"]
+    machine = plain[1]["runs_per_s"] / plain[0]["runs_per_s"]
     print(f"sweep engine, {len(sweep.runs)} runs of the paper case (4 s, step 0.005 s) on {args.backend}, "
           f"{S.available_workers()} cores, load average {os.getloadavg()[0]:.2f}")
     print(f"one run alone in this process: {single * 1e3:.1f} ms")
@@ -114,11 +162,16 @@ def main(argv: list[str] | None = None) -> int:
         print(f"| {r['workers']} | {r['wall']:.2f} | {r['runs_per_s']:.2f} | {r['per_run'] * 1e3:.1f} | "
               f"{r['in_worker'] * 1e3:.1f} | {(r['per_run'] - r['in_worker']) * 1e3:.1f} | "
               f"{(r['per_run'] - single) * 1e3:.1f} | {r['cpu_share']:.0%} | {r['client_cpu'] * 1e3:.1f} |")
+    for r in plain:
+        print(f"| {r['workers']} plain | {r['wall']:.2f} | {r['runs_per_s']:.2f} | {r['per_run'] * 1e3:.1f} | | | "
+              f"{(r['per_run'] - single) * 1e3:.1f} | | |")
     verdict = "meets" if ratio >= TARGET_RATIO else "misses"
-    print(f"throughput ratio 2 / 1 workers: {ratio:.2f}x ({verdict} the target {TARGET_RATIO}x)")
+    print(f"throughput ratio 2 / 1 workers: {ratio:.2f}x ({verdict} the target {TARGET_RATIO}x); "
+          f"2 / 1 plain processes at the same time, no engine: {machine:.2f}x")
     if args.json:
         args.json.write_text(json.dumps({"backend": args.backend, "alone": single, "results": results,
-                                         "ratio": ratio, "load_average": os.getloadavg()[0]}, indent=2))
+                                         "plain": plain, "ratio": ratio, "plain_ratio": machine,
+                                         "load_average": os.getloadavg()[0]}, indent=2))
     return 0
 
 
