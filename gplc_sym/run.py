@@ -83,34 +83,34 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
     law has at most CONSTRAINTS_BY_DEFAULT candidate rows (None).
     """
     stop = _Stop()
-    law, blocks = samples_for(scenario, backend, stop.requested)
-    bar = reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress)
-    writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
-                       parameters=law.parameters, layout=law.layout,
-                       constraint_names=law.names if _records_rows(law, constraints) else None,
-                       row_units=law.row_units, obstacles=law.obstacles, force=force, version=__version__)
-    reached = None
-    try:
-        with bar, stop_requests(stop):
-            for block in blocks:
-                writer.append(block)
-                reached = float(block.time[-1])
-                bar.set(reached)
-                stop.check()
-            stop.check()  # a backend that ended early was asked to
-    except (Interrupted, KeyboardInterrupt) as exc:
-        if reached is None:
+    with stop_requests(stop):  # from the start: a stop while the file is being created is kept too
+        law, blocks = samples_for(scenario, backend, stop.requested)
+        writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
+                           parameters=law.parameters, layout=law.layout,
+                           constraint_names=law.names if _records_rows(law, constraints) else None,
+                           row_units=law.row_units, obstacles=law.obstacles, force=force, version=__version__)
+        reached = None
+        try:
+            with reporter(scenario.duration, f"{scenario.name} ({backend})", "s", enabled=progress) as bar:
+                for block in blocks:
+                    writer.append(block)
+                    reached = float(block.time[-1])
+                    bar.set(reached)
+                    stop.check()
+                stop.check()  # a backend that ended early was asked to
+        except (Interrupted, KeyboardInterrupt) as exc:
+            if reached is None:
+                writer.discard()
+                where = "no sample was computed, nothing was written"
+            else:
+                kept = writer.keep_partial()
+                where = (f"the samples up to t = {reached:.6g} s are kept in {kept}" if kept
+                         else "the partial file could not be written")
+            raise Interrupted(f"{exc or 'interrupted by SIGINT'}; {where}") from None
+        except BaseException:
             writer.discard()
-            where = "no sample was computed, nothing was written"
-        else:
-            kept = writer.keep_partial()
-            where = (f"the samples up to t = {reached:.6g} s are kept in {kept}" if kept
-                     else "the partial file could not be written")
-        raise Interrupted(f"{exc or 'interrupted by SIGINT'}; {where}") from None
-    except BaseException:
-        writer.discard()
-        raise
-    return writer.close()
+            raise
+        return writer.close()
 
 
 def _records_rows(law: Law, constraints: bool | None) -> bool:
