@@ -89,7 +89,7 @@ from .formulations import NORM_BASED
 from .laws import Law, law_of, structure_of
 from .progress import progress as reporter
 from .record import Samples
-from .run import BACKENDS, run_scenario, samples_for
+from .run import BACKENDS, Stop, run_scenario, samples_for, stop_requests
 from .results import Interrupted, Run
 from .scenario import Scenario, ScenarioError, load_scenario, scenario_from_dict
 from .simulate import rk4
@@ -1088,11 +1088,11 @@ def execute_sweep(sweep: Sweep, out: Path, client, progress: bool = True) -> Swe
 
         start = time.perf_counter()
         try:
-            with reporter(len(pending), "sweep", "runs", enabled=progress) as bar, _stop_signals() as stop:
+            with reporter(len(pending), "sweep", "runs", enabled=progress) as bar, stop_requests(Stop()) as stop:
                 from distributed import as_completed
                 queue = as_completed(submit(first))
                 waiting = len(first)
-                while not queue.is_empty() or queue.count():
+                while queue.count():  # runs computing, or finished and not yet written
                     stop.check()
                     finished = queue.next_batch(block=False)
                     if not finished:
@@ -1121,35 +1121,6 @@ def execute_sweep(sweep: Sweep, out: Path, client, progress: bool = True) -> Swe
 
 POLL = 0.05
 """s between two looks for finished runs: how soon a SIGINT or SIGTERM is acted on."""
-
-
-class _Stop:
-    """SIGINT/SIGTERM recorded by the handler, acted on between two rows (never inside one)."""
-
-    def __init__(self) -> None:
-        self.reason: str | None = None
-
-    def handler(self, signum, frame) -> None:
-        self.reason = f"stopped by {signal.Signals(signum).name}"
-
-    def check(self) -> None:
-        if self.reason is not None:
-            raise Interrupted(self.reason)
-
-
-@contextmanager
-def _stop_signals():
-    """Let SIGINT and SIGTERM request the sweep's stop (main thread only; elsewhere never)."""
-    stop = _Stop()
-    if threading.current_thread() is not threading.main_thread():
-        yield stop
-        return
-    previous = {s: signal.signal(s, stop.handler) for s in (signal.SIGINT, signal.SIGTERM)}
-    try:
-        yield stop
-    finally:
-        for s, h in previous.items():
-            signal.signal(s, h)
 
 
 def _warm_up(pending: list[Combination], backend: str) -> tuple[list[Combination], list[Combination]]:
