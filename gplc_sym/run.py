@@ -82,7 +82,7 @@ def run_scenario(scenario, out: Path, backend: str = "python", force: bool = Fal
     `constraints`: record the constraints group (True), omit it (False), or record it while the
     law has at most CONSTRAINTS_BY_DEFAULT candidate rows (None).
     """
-    stop = _Stop()
+    stop = Stop()
     with stop_requests(stop):  # from the start: a stop while the file is being created is kept too
         law, blocks = samples_for(scenario, backend, stop.requested)
         writer = RunWriter(out, formulation=law.formulation, backend=backend, scenario=scenario.source,
@@ -117,7 +117,7 @@ def _records_rows(law: Law, constraints: bool | None) -> bool:
     return len(law.names) <= CONSTRAINTS_BY_DEFAULT if constraints is None else constraints
 
 
-class _Stop:
+class Stop:
     """A SIGINT/SIGTERM, recorded by the handler and acted on where the run chooses.
 
     The handler never raises: an exception raised from a signal handler lands wherever the
@@ -139,7 +139,7 @@ class _Stop:
 
 
 @contextmanager
-def stop_requests(stop: _Stop):
+def stop_requests(stop: Stop):
     """Let SIGINT and SIGTERM request `stop` while a run goes on (main thread only)."""
     if threading.current_thread() is not threading.main_thread():
         yield stop

@@ -1,6 +1,5 @@
 """Noise and model errors (SPEC 9): the counter-based generator, and the law on measured states."""
 
-import math
 
 import numpy as np
 import pytest

@@ -24,7 +24,6 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import FMU2Model, FMU2Slave
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))

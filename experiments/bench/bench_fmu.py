@@ -58,7 +58,6 @@ TARGETS = {"c_step_ns": 1000.0, "c_vs_casadi": 50.0, "fmu_vs_python": 20.0, "bui
 def trajectory_states(scenario) -> tuple[Samples, np.ndarray]:
     """The Python reference run and its states, one row [q, qd] per sample."""
     run = Samples.concatenate(samples_for(scenario, "python")[1])
-    k = len(run.time)
     return run, np.hstack([run.q, run.qd])
 
 

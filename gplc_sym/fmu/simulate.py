@@ -31,7 +31,7 @@ from ..laws import Law
 from ..record import Samples
 from ..simulate import SimulationError
 from .contract import STEP_NAME
-from .variables import ENERGY, NOISE_STEP, law_output_names, naming
+from .variables import NOISE_STEP, law_output_names, naming
 
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
