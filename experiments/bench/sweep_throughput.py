@@ -155,8 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     print(f"sweep engine, {len(sweep.runs)} runs of the paper case (4 s, step 0.005 s) on {args.backend}, "
           f"{S.available_workers()} cores, load average {os.getloadavg()[0]:.2f}")
     print(f"one run alone in this process: {single * 1e3:.1f} ms")
-    print(f"| workers | wall [s] | runs/s | per run [ms] | in worker [ms] | overhead vs in worker [ms] "
-          f"| overhead vs alone [ms] | worker CPU / wall | client CPU per run [ms] |")
+    print("| workers | wall [s] | runs/s | per run [ms] | in worker [ms] | overhead vs in worker [ms] "
+          "| overhead vs alone [ms] | worker CPU / wall | client CPU per run [ms] |")
     print("|---:|---:|---:|---:|---:|---:|---:|---:|---:|")
     for r in results:
         print(f"| {r['workers']} | {r['wall']:.2f} | {r['runs_per_s']:.2f} | {r['per_run'] * 1e3:.1f} | "
