@@ -23,7 +23,12 @@ DIR/summary.h5. For each worker count:
 Then the ratio of 2-worker to 1-worker throughput (target >= 1.7 on 2 cores). The best of R
 repeats per worker count (the least disturbed on a shared machine), the two counts taking turns;
 the load average is printed with the results because other work on the machine takes cores from
-the workers (the CPU / wall column shows how much).
+the workers (the CPU / wall column shows how much). With the kernel's autogroup scheduling
+(/proc/sys/kernel/sched_autogroup_enabled = 1) every session gets an equal share of the cores
+whatever the nice values, so while another session keeps one core busy, both workers share the
+other (the plain control then shows ~1x too). To measure the engine rather than the neighbours,
+give the benchmark's session more weight for its minute or two:
+    setsid python experiments/bench/sweep_throughput.py & echo -10 > /proc/$!/autogroup; wait
 """
 
 from __future__ import annotations
