@@ -18,7 +18,7 @@ from .agents import (PairConstraint, component_pair, norm_pair, obstacle_constra
                      pairs, partitioned_row)
 from .constraint import Row
 from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
-from .navigation import (DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE, navigation_force,
+from .navigation import (DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE, navigation_force, path_state,
                          preferred_velocity, right_hand_turn)
 from .noise import NoisyController
 from .relations import find_relations, replace_relations, switching_function
@@ -183,7 +183,9 @@ def _navigation(s: System, structure: Structure, mass: ca.SX, buffer: ca.SX) -> 
         v_pref = preferred_velocity(pos(s.q, a), s.t, knots, max_speed[a], relax_time[a])
         if right_hand:
             others = [pos(s.q, b) for b in range(n) if b != a]
-            v_pref = right_hand_turn(v_pref, pos(s.q, a), others, angle, reach[a])
+            v_pref = right_hand_turn(v_pref, pos(s.q, a), others, angle, reach[a], path_state(knots, s.t)[0],
+                                     2 * ca.fmax(buffer[2 * a], buffer[2 * a + 1]),
+                                     [pos(s.qd, b) for b in range(n) if b != a])
         forces.append(navigation_force(mass[a], pos(s.qd, a), v_pref, relax_time[a], has_target[a]))
     return ca.vertcat(*forces)
 

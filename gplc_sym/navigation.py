@@ -23,10 +23,14 @@ from collections.abc import Sequence
 import casadi as ca
 
 DEADLOCK_RESOLUTIONS = ("none", "right-hand")
-RIGHT_HAND_ANGLE = 60.0
-"""Default largest turn of the preferred velocity [degrees] (`right_hand_angle`)."""
-RIGHT_HAND_RANGE = 4.0
-"""Default reach of the right-hand rule in units of the agent's larger buffer extent."""
+RIGHT_HAND_ANGLE = 75.0
+"""Default largest turn of the preferred velocity [degrees] (`right_hand_angle`). Below 90, so a
+fully turned agent still closes on its target (at cos 75 = 0.26 of its speed): a spiral in,
+never an orbit. Chosen by experiments/navigation/deadlock_study.md (README, navigation)."""
+RIGHT_HAND_RANGE = 13.0
+"""Default reach of the right-hand rule in units of the agent's larger buffer extent (11.7 m for
+the 0.9 m buffers of the circle swaps): far enough that a head-on pair at 1.5 m/s each turns
+early enough to pass with its buffers apart (README, navigation)."""
 
 
 def saturate(x: ca.SX, limit: ca.SX) -> ca.SX:
@@ -55,23 +59,37 @@ def preferred_velocity(p: ca.SX, t: ca.SX, knots: ca.SX, max_speed: ca.SX, relax
     return v_target + saturate((p_target - p) / relax_time, max_speed)
 
 
-def right_hand_turn(v_pref: ca.SX, p: ca.SX, others: Sequence[ca.SX], angle: ca.SX, reach: ca.SX) -> ca.SX:
-    """Turn v_pref clockwise by up to `angle` (radians) while other agents stand close ahead.
+def right_hand_turn(v_pref: ca.SX, p: ca.SX, others: Sequence[ca.SX], angle: ca.SX, reach: ca.SX,
+                    target: ca.SX | None = None, clearance: ca.SX | float = 1.0,
+                    velocities: Sequence[ca.SX] | None = None) -> ca.SX:
+    """Turn v_pref clockwise by up to `angle` (radians) while the agent closes in on other agents
+    standing close ahead of it, between it and its target.
 
-    Each other agent j at offset d = p_j - p weighs w_j = (1 - |d| / reach)+ (cos a_j)+, a_j the
-    angle between d and v_pref: full weight touching and straight ahead, none beside, behind or
-    beyond `reach`. The turn is angle * min(1, sum w_j): in a symmetric crowd every agent turns
-    the same way, so head-on pairs pass right-to-right and a ring of agents circulates instead of
-    pressing together. It changes only the direction of the preferred velocity, never the rows.
+    Other agent j at offset d = p_j - p (velocity v_j) weighs
+        w_j = (1 - |d| / reach)+  clip(d . (v_pref - v_j) / (|d| |v_pref|), 0, 1)  b_j,
+        b_j = clip((|p_T - p| + l - |d|) / l, 0, 1),   l = `clearance`:
+    full weight touching and straight ahead while j stands still (then the middle factor is the
+    cosine of the angle between d and v_pref), none beside, behind or beyond `reach`, none for an
+    agent that moves away as fast as this one wants to follow it (a column in a corridor), and
+    none for agents farther than the target (plus l): an agent that has arrived is not turned
+    away from its goal by its neighbours at theirs. Without `velocities` the others count as
+    standing still; without `target`, b_j = 1. The turn is -angle * min(1, sum w_j): every agent
+    turns the same way, so head-on pairs pass right-to-right and a symmetric crowd circulates (a
+    roundabout) instead of pressing together. Only the direction of the preferred velocity
+    changes, never the rows.
     """
     speed = ca.norm_2(v_pref)
-    heading = v_pref / ca.if_else(speed > 0, speed, 1)
+    remaining = None if target is None else ca.norm_2(target - p)
+    velocities = velocities if velocities is not None else [ca.SX.zeros(2)] * len(others)
     weight = ca.SX(0)
-    for q in others:
+    for q, v_other in zip(others, velocities):
         d = q - p
         distance = ca.norm_2(d)
-        ahead = ca.dot(d, heading) / ca.if_else(distance > 0, distance, 1)
-        weight += ca.fmax(0, 1 - distance / reach) * ca.fmax(0, ahead)
+        closing = ca.dot(d, v_pref - v_other) / ca.if_else(distance * speed > 0, distance * speed, 1)
+        w = ca.fmax(0, 1 - distance / reach) * ca.fmin(1, ca.fmax(0, closing))
+        if remaining is not None:
+            w *= ca.fmin(1, ca.fmax(0, (remaining + clearance - distance) / clearance))
+        weight += w
     turn = -angle * ca.fmin(1, weight)  # negative: clockwise, to the right
     c, s = ca.cos(turn), ca.sin(turn)
     return ca.vertcat(c * v_pref[0] - s * v_pref[1], s * v_pref[0] + c * v_pref[1])

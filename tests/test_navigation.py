@@ -240,6 +240,43 @@ def test_fmu_me_tracks_the_leader_closer_than_rk4(leader_scenario):
     assert np.abs(me.q - python.q).max() < ME_LEADER_BOUND
 
 
+# ---------------------------------------------------------------- the right-hand rule
+
+def right_hand_numpy(v_pref, p, others, velocities, angle, reach, target, clearance):
+    """The rule as the README writes it, in numpy."""
+    speed, remaining, weight = np.linalg.norm(v_pref), np.linalg.norm(target - p), 0.0
+    for q, v in zip(others, velocities):
+        d = q - p
+        distance = np.linalg.norm(d)
+        closing = np.clip(d @ (v_pref - v) / (distance * speed), 0, 1)
+        before = np.clip((remaining + clearance - distance) / clearance, 0, 1)
+        weight += max(0.0, 1 - distance / reach) * closing * before
+    turn = -angle * min(1.0, weight)
+    rotation = np.array([[math.cos(turn), -math.sin(turn)], [math.sin(turn), math.cos(turn)]])
+    return rotation @ v_pref
+
+
+def test_right_hand_turn_is_its_formula():
+    from gplc_sym.navigation import right_hand_turn
+    rng = np.random.default_rng(7)
+    n = 5
+    v, p, target = ca.SX.sym("v", 2), ca.SX.sym("p", 2), ca.SX.sym("target", 2)
+    q, w = ca.SX.sym("q", 2, n), ca.SX.sym("w", 2, n)
+    angle, reach, clearance = ca.SX.sym("angle"), ca.SX.sym("reach"), ca.SX.sym("clearance")
+    out = right_hand_turn(v, p, [q[:, k] for k in range(n)], angle, reach, target, clearance,
+                          [w[:, k] for k in range(n)])
+    f = ca.Function("turn", [v, p, q, w, angle, reach, target, clearance], [out])
+    for _ in range(200):
+        args = (rng.normal(size=2), rng.normal(size=2) * 3, rng.normal(size=(2, n)) * 4, rng.normal(size=(2, n)),
+                rng.uniform(0.1, 1.5), rng.uniform(1, 12), rng.normal(size=2) * 8, rng.uniform(0.5, 2))
+        expected = right_hand_numpy(args[0], args[1], args[2].T, args[3].T, *args[4:])
+        np.testing.assert_allclose(np.array(f(*args)).ravel(), expected, rtol=1e-12, atol=1e-12)
+    # the turn only rotates: the preferred speed is kept, and it is clockwise (to the right)
+    turned = np.array(f([1.0, 0.0], [0.0, 0.0], np.array([[2.0], [0.0]]) @ np.ones((1, n)), np.zeros((2, n)),
+                        1.0, 10.0, [20.0, 0.0], 1.8)).ravel()
+    assert np.linalg.norm(turned) == pytest.approx(1.0) and turned[1] == pytest.approx(-math.sin(1.0))
+
+
 # ---------------------------------------------------------------- a circle obstacle (Section 3 analysis)
 
 OBSTACLE_R, BODY = 2.0, 0.9

@@ -20,15 +20,16 @@ condition of a critically damped pair (see the README's navigation section).
 from __future__ import annotations
 
 import argparse
-import math
 import sys
 import tempfile
 import time
+import tomllib
 from concurrent.futures import ProcessPoolExecutor
 from datetime import datetime, timezone
 from pathlib import Path
 
 import numpy as np
+import tomli_w
 
 ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
@@ -42,6 +43,14 @@ from gplc_sym.scenario import load_scenario  # noqa: E402
 
 SCENARIOS = {n: ROOT / "experiments" / "scenarios" / f"circle{n}.toml" for n in (8, 16)}
 RESOLUTIONS = ("none", "right-hand")
+JITTER = 0.3
+"""Largest displacement [m] per axis of a start in the jittered swaps (seeds SEEDS)."""
+SEEDS = (1, 2, 3, 4, 5)
+SETTINGS = {"60 degrees, 4 buffer extents (before)": ("right_hand_angle=60", "right_hand_range=3.6"),
+            "75 degrees, 13 buffer extents (defaults)": ("right_hand_angle=75", "right_hand_range=11.7")}
+"""The right-hand settings the defaults were chosen between (the 0.9 m buffer: 3.6 and 11.7 m)."""
+REACHES = (3.6, 5.4, 7.2, 9.0, 11.7)
+"""right_hand_range [m] of the head-on pair table (4, 6, 8, 10, 13 buffer extents)."""
 TOUCH = 1e-3
 """Buffers closer than their sum plus this [m] touch (norm: |dp|; component: both axes)."""
 
@@ -50,9 +59,11 @@ def case_list() -> list[tuple[int, str, str]]:
     return [(n, formulation, resolution) for n in SCENARIOS for formulation in NAMES for resolution in RESOLUTIONS]
 
 
-def run_case(n: int, formulation: str, resolution: str, backend: str, runs: str) -> dict:
+def run_case(n: int, formulation: str, resolution: str, backend: str, runs: str, path: str | None = None,
+             overrides: tuple[str, ...] = (), label: str = "") -> dict:
     """One run, written and measured; the build of a first-use FMU is timed apart."""
-    scenario = load_scenario(SCENARIOS[n], formulation, [f"deadlock_resolution={resolution}"])
+    source = Path(path) if path else SCENARIOS[n]
+    scenario = load_scenario(source, formulation, [f"deadlock_resolution={resolution}", *overrides])
     build = 0.0
     if backend.startswith("fmu"):
         from gplc_sym.fmu.products import cached_fmu
@@ -60,7 +71,8 @@ def run_case(n: int, formulation: str, resolution: str, backend: str, runs: str)
         start = time.perf_counter()
         cached_fmu(law_of(scenario), backend.removeprefix("fmu-"))
         build = time.perf_counter() - start
-    out = Path(runs) / f"circle{n}_{formulation}_{resolution}_{backend}.h5"
+    tag = "_".join(x.replace("=", "") for x in overrides)
+    out = Path(runs) / f"{source.stem}_{formulation}_{resolution}_{tag}_{backend}.h5"
     start = time.perf_counter()
     run_scenario(scenario, out, backend, force=True)
     seconds = time.perf_counter() - start
@@ -69,7 +81,31 @@ def run_case(n: int, formulation: str, resolution: str, backend: str, runs: str)
     speed = float(np.linalg.norm(run.velocity, axis=-1).max())
     return {"n": n, "formulation": formulation, "resolution": resolution, "seconds": seconds, "build": build,
             "max_speed": speed, "touching": touching_pairs(run, formulation), "lock": corner_lock(run, formulation),
-            "path": str(out), **{k: m[k] for k in ("arrived", "with_goal", "makespan", "min_distance", "collisions")}}
+            "label": label, "overrides": overrides,
+            **{k: m[k] for k in ("arrived", "with_goal", "makespan", "min_distance", "collisions")}}
+
+
+def jittered(n: int, seed: int, folder: Path) -> Path:
+    """circle{n} with every start moved by up to JITTER m per axis (uniform, seeded); goals kept."""
+    data = tomllib.loads(SCENARIOS[n].read_text())
+    rng = np.random.default_rng(seed)
+    for agent in data["agents"]:
+        agent["position"] = [float(x + rng.uniform(-JITTER, JITTER)) for x in agent["position"]]
+    data["name"] = f"circle{n}_jitter{seed}"
+    path = folder / f"{data['name']}.toml"
+    path.write_text(tomli_w.dumps(data))
+    return path
+
+
+def head_on(folder: Path) -> Path:
+    """Two robots of the circle swaps 10 m apart at rest, each with its goal at the other's start."""
+    data = tomllib.loads(SCENARIOS[8].read_text())
+    data.update(name="headon_pair", duration=30.0)
+    data["agents"] = [{"position": [-5.0, 0.0], "velocity": [0.0, 0.0], "goal": [5.0, 0.0]},
+                      {"position": [5.0, 0.0], "velocity": [0.0, 0.0], "goal": [-5.0, 0.0]}]
+    path = folder / "headon_pair.toml"
+    path.write_text(tomli_w.dumps(data))
+    return path
 
 
 def touching_pairs(run, formulation: str) -> int:
@@ -124,10 +160,38 @@ def table(results: list[dict]) -> str:
     for r in results:
         makespan = "-" if r["makespan"] is None else f"{r['makespan']:.1f}"
         seconds = f"{r['seconds']:.1f}" + (f" (+{r['build']:.0f} build)" if r["build"] > 0.5 else "")
-        speed = f"{r['max_speed']:.2f}" if r["max_speed"] < 1e3 else f"{r['max_speed']:.1e}"
+        speed = _speed(r["max_speed"])
         rows.append(f"| {r['n']} | {r['formulation']} | {r['resolution']} | {r['arrived']} / {r['with_goal']} "
                     f"| {makespan} | {r['min_distance']:.3f} | {r['collisions']} | {speed} | {r['touching']} "
                     f"| {seconds} |")
+    return "\n".join(rows)
+
+
+def robustness_table(results: list[dict]) -> str:
+    rows = ["| setting | robots | formulation | runs where all arrived | makespan [s] (worst) | min distance [m] (worst) "
+            "| body collisions (total) | max speed [m/s] (worst) |", "|" + "---|" * 8]
+    groups: dict[tuple, list[dict]] = {}
+    for r in results:
+        groups.setdefault((r["label"], r["n"], r["formulation"]), []).append(r)
+    for (label, n, formulation), rs in groups.items():
+        done = [r for r in rs if r["arrived"] == r["with_goal"]]
+        worst = max((r["makespan"] for r in done), default=None)
+        rows.append(f"| {label} | {n} | {formulation} | {len(done)} / {len(rs)} | "
+                    f"{'-' if worst is None else f'{worst:.1f}'} | {min(r['min_distance'] for r in rs):.3f} | "
+                    f"{sum(r['collisions'] for r in rs)} | {_speed(max(r['max_speed'] for r in rs))} |")
+    return "\n".join(rows)
+
+
+def _speed(value: float) -> str:
+    return f"{value:.2f}" if value < 1e3 else f"{value:.1e}"
+
+
+def head_on_table(results: list[dict]) -> str:
+    rows = ["| right_hand_range [m] | formulation | arrived | makespan [s] | min distance [m] |", "|---|---|---|---|---|"]
+    for r in results:
+        makespan = "-" if r["makespan"] is None else f"{r['makespan']:.1f}"
+        rows.append(f"| {r['label']} | {r['formulation']} | {r['arrived']} / {r['with_goal']} | {makespan} "
+                    f"| {r['min_distance']:.3f} |")
     return "\n".join(rows)
 
 
@@ -154,57 +218,93 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=None, help="folder for the result files (default: temporary)")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("deadlock_study.md"))
-    parser.add_argument("--only", type=int, choices=sorted(SCENARIOS), default=None, help="one crowd size only")
     args = parser.parse_args(argv)
-    cases = [c for c in case_list() if args.only is None or c[0] == args.only]
     with tempfile.TemporaryDirectory() as scratch:
         runs = args.runs or Path(scratch)
         runs.mkdir(parents=True, exist_ok=True)
+        jobs = {"swap": [dict(n=n, formulation=f, resolution=d) for n, f, d in case_list()],
+                "robust": [dict(n=n, formulation=f, resolution="right-hand", path=str(jittered(n, seed, runs)),
+                                overrides=overrides, label=label)
+                           for label, overrides in SETTINGS.items() for n in SCENARIOS
+                           for f in ("component-decentralized", "norm-decentralized") for seed in SEEDS],
+                "headon": [dict(n=2, formulation=f, resolution="right-hand", path=str(head_on(runs)),
+                                overrides=(f"right_hand_range={reach}",), label=f"{reach:g}")
+                           for reach in REACHES for f in ("component-decentralized", "norm-decentralized")]}
         start = time.perf_counter()
+        results: dict[str, list[dict]] = {}
         with ProcessPoolExecutor(args.workers) as pool:
-            futures = [pool.submit(run_case, *case, args.backend, str(runs)) for case in cases]
-            results = []
-            for future in futures:
-                results.append(future.result())
-                r = results[-1]
-                print(f"{r['n']:>2} {r['formulation']:<24} {r['resolution']:<10} {r['arrived']:>2}/{r['with_goal']} "
-                      f"makespan {r['makespan']} min {r['min_distance']:.3f} collisions {r['collisions']} "
-                      f"vmax {r['max_speed']:.3g} ({r['seconds']:.1f} s)", flush=True)
+            futures = {group: [pool.submit(run_case, backend=args.backend, runs=str(runs), **job) for job in group_jobs]
+                       for group, group_jobs in jobs.items()}
+            for group, group_futures in futures.items():
+                results[group] = []
+                for future in group_futures:
+                    r = future.result()
+                    results[group].append(r)
+                    print(f"{group:<6} {r['label']:<40} {r['n']:>2} {r['formulation']:<24} {r['resolution']:<10} "
+                          f"{r['arrived']:>2}/{r['with_goal']} makespan {r['makespan']} min {r['min_distance']:.3f} "
+                          f"collisions {r['collisions']} vmax {r['max_speed']:.3g} ({r['seconds']:.1f} s)", flush=True)
         total = time.perf_counter() - start
+    args.out.write_text(report(results, args, total))
+    print(f"wrote {args.out}")
+    return 0
+
+
+def report(results: dict[str, list[dict]], args, total: float) -> str:
     scenario = load_scenario(SCENARIOS[8])
+    agent = scenario.agents[0]
+    n_runs = sum(len(r) for r in results.values())
     text = [
         "# Deadlock study: antipodal circle swaps",
         "",
         f"Generated by `python experiments/navigation/deadlock_study.py --backend {args.backend} "
         f"--workers {args.workers}` (gplc-sym {__version__}, {datetime.now(timezone.utc):%Y-%m-%d}); "
-        f"{len(results)} runs in {total:.0f} s of wall-clock time.",
+        f"{n_runs} runs in {total:.0f} s of wall-clock time on a shared machine.",
         "",
         f"Scenarios `experiments/scenarios/circle8.toml` and `circle16.toml`: robots on a circle of radius 10 m, "
-        f"at rest, each with its goal at the antipode; buffer {scenario.agents[0].buffer[0]:g} m, body radius "
-        f"{scenario.agents[0].radius:g} m, omega {scenario.omega:g} rad/s, zeta {scenario.zeta:g}, max_speed "
-        f"{scenario.agents[0].max_speed:g} m/s, relax_time {scenario.agents[0].relax_time:g} s, "
+        f"at rest, each with its goal at the antipode; buffer {agent.buffer[0]:g} m, body radius "
+        f"{agent.radius:g} m, omega {scenario.omega:g} rad/s, zeta {scenario.zeta:g}, max_speed "
+        f"{agent.max_speed:g} m/s, relax_time {agent.relax_time:g} s, "
         f"{scenario.duration:g} s with RK4 step {scenario.step:g} s, sampled every {scenario.output_interval:g} s; "
         f"right-hand: right_hand_angle {scenario.right_hand_angle:g} degrees, right_hand_range "
-        f"{scenario.agents[0].right_hand_range:g} m (the defaults). Decentralized robots take up to "
-        f"{scenario.max_neighbours} neighbours (all 7 of the 8-robot swap, the 8 nearest of 15 in the 16-robot one).",
+        f"{agent.right_hand_range:g} m (the defaults). Decentralized robots take up to "
+        f"{scenario.max_neighbours} neighbours (all 7 others in the 8-robot swap, the 8 nearest of 15 in the "
+        "16-robot one).",
         "",
         "Measures from the result files (`gplc metrics`): arrived = within goal_tolerance "
-        f"({scenario.agents[0].goal_tolerance:g} m) at the end, makespan = the last arrival when all arrived, "
+        f"({agent.goal_tolerance:g} m) at the end, makespan = the last arrival when all arrived, "
         "min distance = the smallest centre distance over all pairs and samples, body collisions = pairs whose "
         "bodies ever overlapped. Max speed flags a law that blew up (finite, so the run went on). "
         "Pairs touching at end: buffers within 1 mm of contact at the last sample (norm: centre distance; "
-        "component: both axes).",
+        "component: both axes). Run time: the run alone; a first-use FMU build is given apart.",
         "",
-        table(results),
+        "## Every formulation, with and without the right-hand rule",
+        "",
+        table(results["swap"]),
         "",
     ]
-    locks = notes(results)
+    locks = notes(results["swap"])
     if locks:
-        text += ["Corner locks of the component formulations that did not finish (release needs u > omega delta, "
+        text += ["Corner locks of the component runs that did not finish (zeta = 1: release needs u > omega delta, "
                  "README navigation section):", "", locks, ""]
-    args.out.write_text("\n".join(text))
-    print(f"wrote {args.out}")
-    return 0
+    text += [
+        "## Choosing the defaults: jittered starts",
+        "",
+        f"The same swaps with every start moved by up to {JITTER:g} m per axis (uniform, seeds "
+        f"{', '.join(map(str, SEEDS))}), goals unchanged, right-hand rule, in the two decentralized formulations "
+        "(the fast ones; the study above shows the centralized ones behave alike once no row is active).",
+        "",
+        robustness_table(results["robust"]),
+        "",
+        "## Choosing the reach: a head-on pair",
+        "",
+        "Two of these robots 10 m apart at rest, each with its goal at the other's start, right_hand_angle at "
+        "its default: the reach decides whether they turn early enough to pass with their buffers apart "
+        f"(buffer sum {2 * agent.buffer[0]:g} m; a component pair whose buffers overlap on both axes locks).",
+        "",
+        head_on_table(results["headon"]),
+        "",
+    ]
+    return "\n".join(text)
 
 
 if __name__ == "__main__":
