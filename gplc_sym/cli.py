@@ -29,8 +29,6 @@ PAPER_BACKENDS = ("python", "fmu-cs")
 """The backends `gplc paper` runs its cases on (its sweep reuses one extracted FMU or RK4)."""
 FIGURE_SUFFIXES = (".png", ".svg", ".pdf", ".gif")
 """What `gplc plot --out` writes: a figure by matplotlib, or (.gif) an animation of one run."""
-GIF_FRAMES, GIF_FPS = 60, 12
-"""Animation of `gplc plot --out RUN.gif`: at most this many frames, shown at this rate."""
 ANALYZE_OPTIONS = {"zeta": "--zeta", "speed": "--speed", "buffer": "--buffer", "min_distance": "--min-distance"}
 """select()'s parameter names and the options that give them, to name the culprit of bad input."""
 
@@ -249,15 +247,6 @@ def _read_run(path: str):
         raise BadInput(str(exc)) from None
     except OSError as exc:  # h5py: not an HDF5 file, a folder, unreadable
         raise BadInput(f"{path}: not a readable run file (HDF5): {exc}") from None
-
-
-def _draw(runs: list, paths: list[str], out: Path) -> None:
-    from .plots import animate_run, runs_figure
-    if out.suffix.lower() == ".gif":
-        frames = max(1, min(GIF_FRAMES, len(runs[0].time)))
-        animate_run(runs[0], Path(paths[0]).name, out, frames, GIF_FPS)
-    else:
-        runs_figure(runs, out)
 
 
 def _replace_when_done(out: Path, write) -> None:
