@@ -289,7 +289,9 @@ def test_agent_stops_at_a_circle_obstacle_as_the_analysis_predicts(write, formul
     Onset at |p - c| = D0 = r + R with g'(t_o) = 2 D0 V (norm rows g = D0^2 - |p - c|^2) or V
     (component rows g = dp_x, c = -D0); eq. 25-26: g_max - c = g'(t_o) F(zeta) / omega. The
     active row obeys its oscillator exactly whatever the navigation force, so only the onset
-    between two RK4 steps separates the first peak from the analytic one.
+    between two RK4 steps separates the first peak from the analytic one. The component agent is
+    pushed sideways too (the tie dp_y = 0 takes the upper branch) and, zeta being 1, ends locked
+    at the box's corner.
     """
     V, omega, zeta = 1.5, 4.0, 1.0
     D0 = BODY + OBSTACLE_R
@@ -314,8 +316,8 @@ def test_agent_stops_at_a_circle_obstacle_as_the_analysis_predicts(write, formul
         assert -p[:, 0].max() == pytest.approx(closest, abs=2e-3)
     onset = np.argmax(g > 0)
     first_peak = g[onset:onset + np.argmax(np.diff(g[onset:]) < 0) + 1].max()
-    print(formulation, "first peak", first_peak, "analytic", g_max, "relative", first_peak / g_max - 1)
-    assert first_peak == pytest.approx(g_max, rel=1e-2)
+    # measured: 0.62 % (norm) and 0.67 % (component) below g_max at h = 0.005 s, first order in h
+    assert first_peak == pytest.approx(g_max, rel=1e-2) and first_peak < g_max
     assert distance.min() > OBSTACLE_R + 0.5 * BODY  # the body never touches the obstacle
 
 
@@ -368,6 +370,24 @@ def test_head_on_pair_deadlocks_in_norm_and_passes_in_component_formulations(wri
         assert (m["arrived"], m["with_goal"]) == (2, 2) and m["makespan"] < 15.0
         assert p[:, 0, 1].min() < -0.5 and p[:, 1, 1].max() > 0.5  # both turned to their right
     assert m["collisions"] == 0
+
+
+@pytest.mark.parametrize("formulation", COMPONENT)
+def test_critically_damped_component_pair_locks_at_the_corner(write, formulation):
+    """With zeta = 1 the head-on component pair never lets go (deadlock_study.md): the axis that
+    closes last starts at g = c with g' > 0, so g - c = g'(t_o) t e^(-omega t) > 0 for ever, and the
+    lateral axis overlapped by delta = 1.8 m at rest (u = 0 < omega delta) approaches its bound
+    from inside too. Both rows stay active and hold the buffers' corner against the navigation."""
+    text = scenario_text([agent((-5.0, 0.0), (5.0, 0.0)), agent((5.0, 0.0), (-5.0, 0.0))], formulation,
+                         duration=20.0, output_interval=0.05, zeta=1.0)
+    s = run(write(text))
+    dp = positions(s)[:, 0] - positions(s)[:, 1]
+    np.testing.assert_allclose(dp[-1], [-1.8, -1.8], atol=1e-6)  # the corner of the two squares
+    locked = s.time > 6.0
+    assert np.all(np.abs(dp[locked]) < 1.8)  # still overlapping on both axes: the rows stay active
+    assert np.all(s.active_count[locked] > 0)
+    assert np.linalg.norm(s.applied_force[-1]) > 10  # while the navigation keeps pulling
+    assert np.abs(velocities(s)[-1]).max() < 1e-6
 
 
 # ---------------------------------------------------------------- the neighbour limit
@@ -496,7 +516,6 @@ def test_fmu_me_on_an_obstacle_within_its_bound(write):
     path = _obstacle("norm-decentralized")(write)
     me, python = run(path, "fmu-me"), run(path)
     deviation = np.abs(me.q - python.q).max()
-    print("fmu-me obstacle deviation", deviation)
     assert python.active_count.max() == 1 and deviation < ME_OBSTACLE_BOUND
 
 
@@ -506,7 +525,6 @@ def test_fmu_cosim_carries_the_navigation_force_within_its_bound():
     path = SCENARIOS / "formation.toml"
     co, python = run(path, "fmu-cosim"), run(path)
     deviation = np.linalg.norm(positions(co) - positions(python), axis=-1).max()
-    print("fmu-cosim formation deviation", deviation)
     assert deviation < COSIM_LEADER_BOUND
     np.testing.assert_allclose(positions(co)[-1], positions(python)[-1], atol=1e-3)  # both settle on the leader
 

@@ -20,6 +20,7 @@ condition of a critically damped pair (see the README's navigation section).
 from __future__ import annotations
 
 import argparse
+import os
 import sys
 import tempfile
 import time
@@ -35,20 +36,25 @@ ROOT = Path(__file__).resolve().parents[2]
 sys.path.insert(0, str(ROOT))
 
 from gplc_sym import __version__  # noqa: E402
+from gplc_sym.fmu.simulate import FMUError  # noqa: E402
 from gplc_sym.formulations import NAMES, NORM_BASED  # noqa: E402
 from gplc_sym.metrics import metrics_of  # noqa: E402
 from gplc_sym.results import read_run  # noqa: E402
 from gplc_sym.run import run_scenario  # noqa: E402
 from gplc_sym.scenario import load_scenario  # noqa: E402
+from gplc_sym.simulate import SimulationError  # noqa: E402
 
 SCENARIOS = {n: ROOT / "experiments" / "scenarios" / f"circle{n}.toml" for n in (8, 16)}
 RESOLUTIONS = ("none", "right-hand")
 JITTER = 0.3
 """Largest displacement [m] per axis of a start in the jittered swaps (seeds SEEDS)."""
 SEEDS = (1, 2, 3, 4, 5)
-SETTINGS = {"60 degrees, 4 buffer extents (before)": ("right_hand_angle=60", "right_hand_range=3.6"),
+SETTINGS = {"60 degrees, 4 buffer extents (former defaults)": ("right_hand_angle=60", "right_hand_range=3.6"),
             "75 degrees, 13 buffer extents (defaults)": ("right_hand_angle=75", "right_hand_range=11.7")}
-"""The right-hand settings the defaults were chosen between (the 0.9 m buffer: 3.6 and 11.7 m)."""
+"""The right-hand settings the defaults were chosen between (the 0.9 m buffer: 3.6 and 11.7 m),
+both with today's rule."""
+LOCK_DEPTH = 0.05
+"""Corner locks shown in the notes: those whose earlier axis overlapped by at least this [m]."""
 REACHES = (3.6, 5.4, 7.2, 9.0, 11.7)
 """right_hand_range [m] of the head-on pair table (4, 6, 8, 10, 13 buffer extents)."""
 TOUCH = 1e-3
@@ -74,15 +80,21 @@ def run_case(n: int, formulation: str, resolution: str, backend: str, runs: str,
     tag = "_".join(x.replace("=", "") for x in overrides)
     out = Path(runs) / f"{source.stem}_{formulation}_{resolution}_{tag}_{backend}.h5"
     start = time.perf_counter()
-    run_scenario(scenario, out, backend, force=True)
+    base = {"n": n, "formulation": formulation, "resolution": resolution, "build": build, "label": label,
+            "overrides": overrides}
+    try:
+        run_scenario(scenario, out, backend, force=True)
+    except (SimulationError, FMUError) as exc:  # the state became non-finite: no result file
+        return base | {"seconds": time.perf_counter() - start, "failed": str(exc).split(": ")[-1], "lock": None,
+                       "max_speed": float("inf"), "touching": None, "arrived": 0,
+                       "with_goal": len(scenario.agents), "makespan": None, "min_distance": None, "collisions": None}
     seconds = time.perf_counter() - start
     run = read_run(out)
     m = metrics_of(run)
     speed = float(np.linalg.norm(run.velocity, axis=-1).max())
-    return {"n": n, "formulation": formulation, "resolution": resolution, "seconds": seconds, "build": build,
-            "max_speed": speed, "touching": touching_pairs(run, formulation), "lock": corner_lock(run, formulation),
-            "label": label, "overrides": overrides,
-            **{k: m[k] for k in ("arrived", "with_goal", "makespan", "min_distance", "collisions")}}
+    return base | {"seconds": seconds, "max_speed": speed, "touching": touching_pairs(run, formulation),
+                   "lock": corner_lock(run, formulation), "failed": None,
+                   **{k: m[k] for k in ("arrived", "with_goal", "makespan", "min_distance", "collisions")}}
 
 
 def jittered(n: int, seed: int, folder: Path) -> Path:
@@ -158,8 +170,12 @@ def table(results: list[dict]) -> str:
             "| body collisions | max speed [m/s] | pairs touching at end | run time [s] |")
     rows = [head, "|" + "---|" * 10]
     for r in results:
+        if r["failed"]:
+            rows.append(f"| {r['n']} | {r['formulation']} | {r['resolution']} | blew up: {r['failed']} "
+                        "| - | - | - | inf | - | - |")
+            continue
         makespan = "-" if r["makespan"] is None else f"{r['makespan']:.1f}"
-        seconds = f"{r['seconds']:.1f}" + (f" (+{r['build']:.0f} build)" if r["build"] > 0.5 else "")
+        seconds = f"{r['seconds']:.1f}" + (f" (+{r['build']:.0f} build)" if r["build"] > 5 else "")
         speed = _speed(r["max_speed"])
         rows.append(f"| {r['n']} | {r['formulation']} | {r['resolution']} | {r['arrived']} / {r['with_goal']} "
                     f"| {makespan} | {r['min_distance']:.3f} | {r['collisions']} | {speed} | {r['touching']} "
@@ -176,9 +192,13 @@ def robustness_table(results: list[dict]) -> str:
     for (label, n, formulation), rs in groups.items():
         done = [r for r in rs if r["arrived"] == r["with_goal"]]
         worst = max((r["makespan"] for r in done), default=None)
+        ran = [r for r in rs if not r["failed"]]
+        failed = len(rs) - len(ran)
+        closest = min((r["min_distance"] for r in ran), default=None)
         rows.append(f"| {label} | {n} | {formulation} | {len(done)} / {len(rs)} | "
-                    f"{'-' if worst is None else f'{worst:.1f}'} | {min(r['min_distance'] for r in rs):.3f} | "
-                    f"{sum(r['collisions'] for r in rs)} | {_speed(max(r['max_speed'] for r in rs))} |")
+                    f"{'-' if worst is None else f'{worst:.1f}'} | {'-' if closest is None else f'{closest:.3f}'} | "
+                    f"{sum(r['collisions'] for r in ran)} | {_speed(max(r['max_speed'] for r in ran))}"
+                    + (f" ({failed} blew up to non-finite)" if failed else "") + " |")
     return "\n".join(rows)
 
 
@@ -187,11 +207,19 @@ def _speed(value: float) -> str:
 
 
 def head_on_table(results: list[dict]) -> str:
-    rows = ["| right_hand_range [m] | formulation | arrived | makespan [s] | min distance [m] |", "|---|---|---|---|---|"]
+    rows = ["| right_hand_range [m] | formulation | arrived | makespan [s] | min distance [m] | lock at the corner |",
+            "|---|---|---|---|---|---|"]
     for r in results:
         makespan = "-" if r["makespan"] is None else f"{r['makespan']:.1f}"
-        rows.append(f"| {r['label']} | {r['formulation']} | {r['arrived']} / {r['with_goal']} | {makespan} "
-                    f"| {r['min_distance']:.3f} |")
+        if r["failed"]:
+            rows.append(f"| {r['label']} | {r['formulation']} | blew up: {r['failed']} | - | - |")
+            continue
+        lock = r["lock"]
+        locked = ("-" if lock is None or r["touching"] == 0 else
+                  f"from t = {lock['t']:.1f} s: delta = {lock['delta']:.2f} m, u = {lock['u']:.2f} m/s, "
+                  f"omega delta = {lock['omega_delta']:.2f} m/s")
+        rows.append(f"| {r['label'] if r['resolution'] != 'none' else 'no rule'} | {r['formulation']} "
+                    f"| {r['arrived']} / {r['with_goal']} | {makespan} | {r['min_distance']:.3f} | {locked} |")
     return "\n".join(rows)
 
 
@@ -199,7 +227,7 @@ def notes(results: list[dict]) -> str:
     lines = []
     for r in results:
         lock = r["lock"]
-        if lock is None or r["arrived"] == r["with_goal"]:
+        if lock is None or r["arrived"] == r["with_goal"] or lock["delta"] < LOCK_DEPTH:
             continue
         i, j = lock["pair"]
         verdict = "<" if lock["u"] < lock["omega_delta"] else ">="
@@ -218,8 +246,12 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--workers", type=int, default=1)
     parser.add_argument("--runs", type=Path, default=None, help="folder for the result files (default: temporary)")
     parser.add_argument("--out", type=Path, default=Path(__file__).with_name("deadlock_study.md"))
+    parser.add_argument("--cached", action="store_true",
+                        help="reuse FMUs already built (default: build every FMU afresh, so build times are measured)")
     args = parser.parse_args(argv)
     with tempfile.TemporaryDirectory() as scratch:
+        if args.backend.startswith("fmu") and not args.cached:
+            os.environ["XDG_CACHE_HOME"] = str(Path(scratch) / "cache")  # inherited by the workers
         runs = args.runs or Path(scratch)
         runs.mkdir(parents=True, exist_ok=True)
         jobs = {"swap": [dict(n=n, formulation=f, resolution=d) for n, f, d in case_list()],
@@ -227,9 +259,11 @@ def main(argv: list[str] | None = None) -> int:
                                 overrides=overrides, label=label)
                            for label, overrides in SETTINGS.items() for n in SCENARIOS
                            for f in ("component-decentralized", "norm-decentralized") for seed in SEEDS],
-                "headon": [dict(n=2, formulation=f, resolution="right-hand", path=str(head_on(runs)),
-                                overrides=(f"right_hand_range={reach}",), label=f"{reach:g}")
-                           for reach in REACHES for f in ("component-decentralized", "norm-decentralized")]}
+                "headon": [dict(n=2, formulation=f, resolution="none", path=str(head_on(runs)), label="none")
+                           for f in ("component-decentralized", "norm-decentralized")]
+                + [dict(n=2, formulation=f, resolution="right-hand", path=str(head_on(runs)),
+                        overrides=(f"right_hand_range={reach}",), label=f"{reach:g}")
+                   for reach in REACHES for f in ("component-decentralized", "norm-decentralized")]}
         start = time.perf_counter()
         results: dict[str, list[dict]] = {}
         with ProcessPoolExecutor(args.workers) as pool:
@@ -241,8 +275,9 @@ def main(argv: list[str] | None = None) -> int:
                     r = future.result()
                     results[group].append(r)
                     print(f"{group:<6} {r['label']:<40} {r['n']:>2} {r['formulation']:<24} {r['resolution']:<10} "
-                          f"{r['arrived']:>2}/{r['with_goal']} makespan {r['makespan']} min {r['min_distance']:.3f} "
-                          f"collisions {r['collisions']} vmax {r['max_speed']:.3g} ({r['seconds']:.1f} s)", flush=True)
+                          f"{r['arrived']:>2}/{r['with_goal']} makespan {r['makespan']} min {r['min_distance']} "
+                          f"collisions {r['collisions']} vmax {r['max_speed']:.3g} ({r['seconds']:.1f} s)"
+                          + (f" FAILED {r['failed']}" if r["failed"] else ""), flush=True)
         total = time.perf_counter() - start
     args.out.write_text(report(results, args, total))
     print(f"wrote {args.out}")
@@ -282,10 +317,33 @@ def report(results: dict[str, list[dict]], args, total: float) -> str:
         table(results["swap"]),
         "",
     ]
+    builds = [r for group in results.values() for r in group if r["build"] > 5]
+    if builds:
+        text += ["First-use FMU builds (fmu-cs, C compiled once per law structure, then cached): "
+                 + "; ".join(f"{r['n']} robots {r['formulation']} {r['resolution']}: {r['build']:.0f} s" for r in builds)
+                 + ".", ""]
+    escaped = [r for r in results["swap"] if r["resolution"] == "none" and r["arrived"] == r["with_goal"]]
+    if escaped:
+        text += ["Without the rule, norm-centralized does get everyone home, late ("
+                 + ", ".join(f"{r['n']} robots: {r['makespan']:.1f} s" for r in escaped)
+                 + "): its symmetric deadlock is an equilibrium but an unstable one. Rounding errors grow "
+                 "exponentially (in the head-on pair by e^(0.96 t), tests/test_navigation.py) until the crowd "
+                 "slips sideways; the decentralized formulations hold it for the whole minute.", ""]
     locks = notes(results["swap"])
+    text += ["Without the rule the component crowds end with every robot at a buffer corner (pairs touching at "
+             "end). With zeta = 1 such a lock is permanent: once the buffers overlap on both axes, both rows obey "
+             "g'' + 2 omega g' + omega^2 (g - c) = 0, so g - c = (A + B t) e^(-omega t) never changes sign for the "
+             "axis that closed last (A = 0, B = g'(t_o) > 0), and the axis that overlapped before by delta, "
+             "separating at u, leaves only if u > omega delta (A = delta, B = omega delta - u < 0). In the "
+             "decentralized formulation two active rows on an agent's 2 coordinates fix its acceleration "
+             "whatever its navigation force; in the centralized one they fix the pair's relative motion and the "
+             "navigation only moves its centre. No navigation force can undo a lock; the right-hand rule works by "
+             "never letting buffers touch."
+             + (" The locks of this study:" if locks else ""), ""]
     if locks:
-        text += ["Corner locks of the component runs that did not finish (zeta = 1: release needs u > omega delta, "
-                 "README navigation section):", "", locks, ""]
+        text += [locks, "", "(The decentralized component crowds lock as well, but their locks re-form in "
+                 "millimetre steps as the least-squares compromise of the crowd moves them, so no single onset "
+                 "is shown.)", ""]
     text += [
         "## Choosing the defaults: jittered starts",
         "",
