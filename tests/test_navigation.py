@@ -34,11 +34,14 @@ NORM = ["norm-centralized", "norm-decentralized"]
 COMPONENT = ["component-centralized", "component-decentralized"]
 
 SAME = 1e-9
-"""python against fmu-cs: the same CasADi arithmetic in C, only the order of sums may differ."""
+"""python against fmu-cs: the same CasADi arithmetic in C, only the order of sums may differ
+(measured: bit for bit on every case here but the formation, 4e-13 there)."""
 ME_LEADER_BOUND = 4e-3
-"""fmu-me against python on the leader scenario [m]: measured 1.8e-3 m. The difference is the
+"""fmu-me against python on the leader scenario [m]: measured 1.6e-3 m. The difference is the
 Python run's own error: fixed-step RK4 straddles each knot, where the leader's velocity jumps
-(an O(h) kink), while ME stops at the knot (a time event). Closer to the closed form than RK4."""
+(an O(h) kink), while ME stops at the knot (a time event): ME is 9.9e-9 m from the closed form."""
+ME_CLOSED_FORM = 1e-6
+"""fmu-me against the leader's closed form [m] (the ME solver's tolerance); measured 9.9e-9 m."""
 COSIM_LEADER_BOUND = 0.05
 """fmu-cosim against python on the formation [m], the largest distance between the two runs'
 positions: measured 3.2e-2 m (the zero-order hold of the navigation force over each 0.05 s
@@ -236,7 +239,7 @@ def test_fmu_me_tracks_the_leader_closer_than_rk4(leader_scenario):
     exact_p, _ = leader_closed_form(me.time, 0.5)
     me_error = np.abs(positions(me)[:, 0] - exact_p).max()
     rk4_error = np.abs(positions(python)[:, 0] - exact_p).max()
-    assert me_error < rk4_error
+    assert me_error < ME_CLOSED_FORM < rk4_error
     assert np.abs(me.q - python.q).max() < ME_LEADER_BOUND
 
 
