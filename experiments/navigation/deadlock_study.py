@@ -137,7 +137,8 @@ def corner_lock(run, formulation: str) -> dict | None:
     axis: it never comes back with zeta >= 1), while the other axis already overlaps by delta
     and separates at u. Both rows then obey g'' + 2 zeta omega g' + omega^2 (g - c) = 0, so the
     other axis leaves the overlap only if u > omega * delta (zeta = 1: g - c = (A + B t) e^(-omega t),
-    A = delta, B = omega delta - u). The numbers at the first sample inside the lock.
+    A = delta, B = omega delta - u). delta and u at the last sample before the lock (at most one
+    output interval before its onset).
     """
     if formulation in NORM_BASED:
         return None
@@ -155,9 +156,10 @@ def corner_lock(run, formulation: str) -> dict | None:
             k = len(t) - 1 - int(np.argmax(~inside[::-1])) + 1 if not inside.all() else 0
             if best is not None and k >= best["k"]:
                 continue
-            dp, dv = p[k, i] - p[k, j], v[k, i] - v[k, j]
-            gap = reach - np.abs(dp)  # overlap per axis at the first sample inside
-            other = int(np.argmax(gap))  # the axis that overlapped before (the deeper one)
+            before = max(k - 1, 0)  # the last sample before the lock: one axis overlaps, the other closes
+            dp, dv = p[before, i] - p[before, j], v[before, i] - v[before, j]
+            gap = reach - np.abs(dp)  # overlap per axis
+            other = int(np.argmax(gap))  # the axis that already overlapped (the deeper one)
             u = float(np.sign(dp[other]) * dv[other])  # rate at which that overlap shrinks
             best = {"k": k, "pair": (i, j), "t": float(t[k]), "delta": float(gap[other]), "u": u,
                     "omega_delta": omega * float(gap[other]), "end_gap": (reach - np.abs(p[-1, i] - p[-1, j])).tolist(),
@@ -233,7 +235,7 @@ def notes(results: list[dict]) -> str:
         verdict = "<" if lock["u"] < lock["omega_delta"] else ">="
         lines.append(
             f"- {r['n']} robots, {r['formulation']}, {r['resolution']}: robots {i} and {j} lock at t = "
-            f"{lock['t']:.1f} s with the earlier axis overlapping by delta = {lock['delta']:.3f} m and separating at "
+            f"{lock['t']:.1f} s; just before, the earlier axis overlapped by delta = {lock['delta']:.3f} m, separating at "
             f"u = {lock['u']:.3f} m/s {verdict} omega delta = {lock['omega_delta']:.3f} m/s; at the end their "
             f"overlaps are {lock['end_gap'][0]:.1e} m and {lock['end_gap'][1]:.1e} m and robot {i} has moved "
             f"{lock['drift']:.1f} m since the lock.")
