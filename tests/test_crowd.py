@@ -137,6 +137,21 @@ def test_python_equals_fmu_cs_in_a_crowd(tmp_path, formulation, n, rule):
         np.testing.assert_array_equal(getattr(fmu, name), getattr(python, name), err_msg=name)
 
 
+@pytest.mark.parametrize("formulation", ["norm-centralized", "norm-decentralized"])
+def test_a_robot_far_from_the_crowd_changes_nothing(tmp_path, formulation):
+    """One robot 1e9 m away from a packed ring: the C driver's hashed grids (right-hand rule,
+    centralized pairs) widen their cells to span / 2^26 instead of lumping the crowd into one
+    cell, and the run is still the Python driver's (k-d trees) to the last bit."""
+    data = swap(24, formulation, 24 * 1.4 / (2 * math.pi), 3.0, rule="right-hand")
+    data["agents"].append({"position": [1e9, -3e8], "velocity": [0.0, 0.0]})
+    python = run(tmp_path, data, "python", "python")
+    fmu = run(tmp_path, data, "fmu-cs", "fmu")
+    assert python.active_count.max() >= 24
+    for name in ("position", "velocity", "control_force", "applied_force"):
+        np.testing.assert_array_equal(getattr(fmu, name), getattr(python, name), err_msg=name)
+    np.testing.assert_array_equal(fmu.active_count, python.active_count)
+
+
 def test_crowd_record_has_counts_and_no_rows(tmp_path):
     result = run(tmp_path, swap(20, "norm-decentralized", 3.0, 1.0, engine="auto"), "python", "auto")
     assert result.parameters["engine"] == "crowd"

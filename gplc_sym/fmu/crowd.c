@@ -21,6 +21,7 @@
  */
 #include <math.h>
 #include <stddef.h>
+#include <stdint.h>
 #include <string.h>
 
 #include "crowd.h"
@@ -46,13 +47,13 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define PAIR_CAPACITY (16 * CROWD_N + 64)
 #define ROW_CAPACITY (CROWD_RPP * (PAIR_CAPACITY + CROWD_M * CROWD_N))
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
-#define MAX_CELLS (4 * CROWD_N + 16)
 
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
     double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
-    int *cand, *cell_start, *cell_item;
+    int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell;
+    uint64_t *grid_key;
     int *nb_index, *nb_count, *nb_dropped;
     void *nb_work;
     size_t nb_bytes;
@@ -75,6 +76,16 @@ static void *take(Bump *b, size_t count, size_t size)
 }
 
 /* Lay out (base NULL: only measure) the work of one evaluation; returns its bytes. */
+/* log2 of the grid's hash slots: a power of two >= 2 N, so the table stays at most half full. */
+static int hash_bits(void)
+{
+    int bits = 1;
+    while ((1L << bits) < 2L * CROWD_N) {
+        bits++;
+    }
+    return bits;
+}
+
 static size_t carve(Work *wk, unsigned char *base)
 {
     Bump b = {base, 0};
@@ -88,8 +99,11 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->kin = take(&b, 16 + 10 * (size_t)CROWD_K + 4 * CROWD_M + 3 * (size_t)CROWD_L, sizeof(double));
     wk->kout = take(&b, out_size, sizeof(double));
     wk->cand = take(&b, CROWD_N, sizeof(int));
-    wk->cell_start = take(&b, MAX_CELLS + 1, sizeof(int));
-    wk->cell_item = take(&b, CROWD_N, sizeof(int));
+    wk->grid_slot = take(&b, (size_t)1 << hash_bits(), sizeof(int));
+    wk->grid_start = take(&b, CROWD_N + 1, sizeof(int));
+    wk->grid_item = take(&b, CROWD_N, sizeof(int));
+    wk->grid_cell = take(&b, CROWD_N, sizeof(int));
+    wk->grid_key = take(&b, CROWD_N, sizeof(uint64_t));
 #if CROWD_DECENTRALIZED
     wk->nb_index = take(&b, (size_t)CROWD_N * (CROWD_K > 0 ? CROWD_K : 1), sizeof(int));
     wk->nb_count = take(&b, CROWD_N, sizeof(int));
@@ -160,26 +174,36 @@ static void sort_ints(int *v, int n)
 }
 
 #if CROWD_RIGHT_HAND || !CROWD_DECENTRALIZED
-/* A uniform grid over the agents, cells of side >= h, each cell's agents in index order. */
+/* A uniform grid of cells of side h >= the query radius, hashed, so that only occupied cells
+ * cost time and memory: an agent that strays far from the crowd (a run that diverged, a robot
+ * sent to a distant goal) neither coarsens the cells nor adds empty ones. h >= span 2^-26 keeps
+ * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. */
 typedef struct {
-    int nx, ny;
     double x0, y0, h;
+    int bits;
 } Grid;
 
-/* The cell (x, y) of agent a, clamped into the grid (the maximum lies on its far edge). */
-static int cell_of(const Grid *g, const double *q, int a, int *cx, int *cy)
+static uint64_t cell_key(const Grid *g, const double *q, int a)
 {
-    *cx = (int)((q[2 * a] - g->x0) / g->h);
-    *cy = (int)((q[2 * a + 1] - g->y0) / g->h);
-    *cx = *cx < g->nx ? *cx : g->nx - 1;
-    *cy = *cy < g->ny ? *cy : g->ny - 1;
-    return *cy * g->nx + *cx;
+    uint64_t cx = (uint64_t)((q[2 * a] - g->x0) / g->h), cy = (uint64_t)((q[2 * a + 1] - g->y0) / g->h);
+    return (cx << 27) | cy;
 }
 
-static void grid_build(Grid *g, const double *q, double h, int *start, int *item)
+/* The slot of key in the open-addressing table: where it is, or the empty slot it would take. */
+static int grid_slot(const Grid *g, const Work *wk, uint64_t key)
+{
+    int mask = (1 << g->bits) - 1, s = (int)((key * 0x9E3779B97F4A7C15ull) >> (64 - g->bits));
+    while (wk->grid_slot[s] >= 0 && wk->grid_key[wk->grid_slot[s]] != key) {
+        s = (s + 1) & mask;
+    }
+    return s;
+}
+
+/* Bin the agents: grid_start/grid_item list each occupied cell's agents in index order. */
+static void grid_build(Grid *g, Work *wk, const double *q, double h)
 {
     double x1 = q[0], y1 = q[1];
-    int a, c;
+    int a, c, cells = 0;
     g->x0 = q[0];
     g->y0 = q[1];
     for (a = 1; a < CROWD_N; a++) {
@@ -188,50 +212,43 @@ static void grid_build(Grid *g, const double *q, double h, int *start, int *item
         x1 = fmax(x1, q[2 * a]);
         y1 = fmax(y1, q[2 * a + 1]);
     }
-    g->h = h > 0 ? h : 1.0;
-    for (;;) {
-        double nx = floor((x1 - g->x0) / g->h) + 1, ny = floor((y1 - g->y0) / g->h) + 1;
-        if (nx * ny <= MAX_CELLS) {
-            g->nx = (int)nx;
-            g->ny = (int)ny;
-            break;
-        }
-        g->h *= 1.5;
-    }
-    for (c = 0; c <= g->nx * g->ny; c++) {
-        start[c] = 0;
+    g->h = fmax(h > 0 ? h : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
+    g->bits = hash_bits();
+    for (c = 0; c < (1 << g->bits); c++) {
+        wk->grid_slot[c] = -1;
     }
     for (a = 0; a < CROWD_N; a++) {
-        int cx, cy;
-        start[cell_of(g, q, a, &cx, &cy) + 1]++;
+        uint64_t key = cell_key(g, q, a);
+        int s = grid_slot(g, wk, key);
+        if (wk->grid_slot[s] < 0) {
+            wk->grid_slot[s] = cells;
+            wk->grid_key[cells] = key;
+            wk->grid_start[++cells] = 0;
+        }
+        wk->grid_cell[a] = wk->grid_slot[s];
+        wk->grid_start[wk->grid_cell[a] + 1]++;
     }
-    for (c = 0; c < g->nx * g->ny; c++) {
-        start[c + 1] += start[c];
+    wk->grid_start[0] = 0;
+    for (c = 0; c < cells; c++) {
+        wk->grid_start[c + 1] += wk->grid_start[c];
+        wk->cand[c] = wk->grid_start[c];
     }
     for (a = 0; a < CROWD_N; a++) { /* counting sort, stable: each cell in index order */
-        int cx, cy;
-        item[start[cell_of(g, q, a, &cx, &cy)]++] = a;
+        wk->grid_item[wk->cand[wk->grid_cell[a]]++] = a;
     }
-    for (c = g->nx * g->ny; c > 0; c--) {
-        start[c] = start[c - 1];
-    }
-    start[0] = 0;
 }
 
-/* The agents b (b > a when `above`, else b != a) within radius r of agent a, in index order. */
-static int grid_near(const Grid *g, const int *start, const int *item, const double *q, int a, double r,
-                     int above, int *out)
+/* The agents b (b > a when `above`, else b != a) within radius r <= h of agent a, in index order. */
+static int grid_near(const Grid *g, const Work *wk, const double *q, int a, double r, int above, int *out)
 {
-    int n = 0, cx, cy, x, y, k;
+    uint64_t key = cell_key(g, q, a), cx = key >> 27, cy = key & ((1u << 27) - 1), x, y;
     double r2 = r * r;
-    cell_of(g, q, a, &cx, &cy);
-    for (y = cy - 1; y <= cy + 1; y++) {
-        for (x = cx - 1; x <= cx + 1; x++) {
-            if (x < 0 || y < 0 || x >= g->nx || y >= g->ny) {
-                continue;
-            }
-            for (k = start[y * g->nx + x]; k < start[y * g->nx + x + 1]; k++) {
-                int b = item[k];
+    int n = 0, k;
+    for (y = cy ? cy - 1 : 0; y <= cy + 1; y++) {
+        for (x = cx ? cx - 1 : 0; x <= cx + 1; x++) {
+            int c = wk->grid_slot[grid_slot(g, wk, (x << 27) | y)];
+            for (k = c < 0 ? 0 : wk->grid_start[c]; c >= 0 && k < wk->grid_start[c + 1]; k++) {
+                int b = wk->grid_item[k];
                 double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
                 if ((above ? b > a : b != a) && dx * dx + dy * dy <= r2) {
                     out[n++] = b;
@@ -289,11 +306,11 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
-    grid_build(&g, q, reach, wk->cell_start, wk->cell_item);
+    grid_build(&g, wk, q, reach);
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
-        int n = grid_near(&g, wk->cell_start, wk->cell_item, q, a, reach, 0, wk->cand);
+        int n = grid_near(&g, wk, q, a, reach, 0, wk->cand);
         for (k = 0; k < n; k++) {
             int b = wk->cand[k];
             s->arg[0] = wk->v_pref + 2 * a;
@@ -482,9 +499,9 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
     s->res[0] = A;
     s->res[1] = bh;
     s->res[2] = act;
-    grid_build(&grid, q, reach, wk->cell_start, wk->cell_item);
+    grid_build(&grid, wk, q, reach);
     for (a = 0; a < CROWD_N; a++) {
-        int n = grid_near(&grid, wk->cell_start, wk->cell_item, q, a, reach, 1, wk->cand);
+        int n = grid_near(&grid, wk, q, a, reach, 1, wk->cand);
         for (k = 0; k < n; k++) {
             int b = wk->cand[k], row;
             if (!overlapping(q, r, a, b)) {
