@@ -42,7 +42,7 @@ from .fmu.products import cached_fmu
 from .fmu.simulate import FMUError, LoadedFMU, fmu_messages, load, start_values
 from .fmu.variables import ENERGY, law_output_names, naming
 from .laws import Law, law_of
-from .record import Samples
+from .record import Samples, block_samples
 from .scenario import MULTIPLE_TOLERANCE
 
 COSIM_BOUND_M = 0.15
@@ -50,7 +50,6 @@ COSIM_BOUND_M = 0.15
 (module docstring)."""
 PLANT_STEP = 0.005
 """Default RK4 substep built into the plant; the master sets it to the communication step."""
-BLOCK = 256
 
 
 def measurement_names(law: Law) -> list[str]:
@@ -127,7 +126,7 @@ def cosim_samples(law: Law, scenario, communication_step: float,
             reached = sample[0]
             if stop():
                 break
-            if len(rows) == BLOCK:
+            if len(rows) == block_samples(law.n):
                 yield _to_samples(rows, law)
                 rows = []
     except FMICallException as exc:

@@ -50,6 +50,20 @@ OPTIONAL_IN_VERSION_1 = ("applied_force", "regularized", "dropped_count")
 """Fields a format_version 1 file does not have; read back as None."""
 
 
+SAMPLES_PER_BLOCK = 256
+VALUES_PER_BLOCK = 1 << 20
+
+
+def block_samples(n: int) -> int:
+    """Samples per block a backend hands to the result writer, for a law of n coordinates.
+
+    SAMPLES_PER_BLOCK, fewer for wide samples: a block (held as Python rows or arrays until it is
+    written) stays near VALUES_PER_BLOCK values whatever N, so a run's memory is a few blocks,
+    not its duration (10 000 robots: 13 samples a block, ~35 MB as fmpy's rows of floats).
+    """
+    return max(1, min(SAMPLES_PER_BLOCK, VALUES_PER_BLOCK // (4 * max(n, 1))))
+
+
 @dataclass
 class Samples:
     """A block of k consecutive samples (leading axis: sample); fields as FIELDS describes.

@@ -14,9 +14,8 @@ import numpy as np
 
 from .kkt import StepResult, evaluate
 from .laws import Law
-from .record import Samples
+from .record import Samples, block_samples
 
-BLOCK = 256  # samples per block handed to the result writer
 
 
 class SimulationError(RuntimeError):
@@ -47,9 +46,10 @@ def _check_state(law: Law, t: float, x: np.ndarray) -> None:
 
 
 def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
-        block: int = BLOCK, stop: Callable[[], bool] = lambda: False) -> Iterator[Samples]:
+        block: int | None = None, stop: Callable[[], bool] = lambda: False) -> Iterator[Samples]:
     """Integrate n_steps of RK4 with step h from time t0, yielding a sample every `every` steps
-    (the start included) in blocks of `block` samples: computed only as far as the consumer reads.
+    (the start included) in blocks of `block` samples (default: record.block_samples): computed
+    only as far as the consumer reads.
 
     A sample's `regularized` says whether any evaluation of the law since the previous sample
     (every RK4 stage, the sample's own evaluation included) regularized. A noisy law sees the
@@ -57,6 +57,7 @@ def rk4(law: Law, n_steps: int, h: float, every: int = 1, t0: float = 0.0,
     Once stop() is true the samples so far are yielded and the run ends.
     """
     n = law.n
+    block = block or block_samples(n)
     x = np.concatenate([law.q0, law.qd0, [0.0]])
     regularized = False
 

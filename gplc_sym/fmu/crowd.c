@@ -174,7 +174,8 @@ static void sort_ints(int *v, int n)
 }
 
 #if CROWD_RIGHT_HAND || !CROWD_DECENTRALIZED
-/* A uniform grid of cells of side h >= the query radius, hashed, so that only occupied cells
+/* A uniform grid of cells of side h = half the query radius (a query scans 5 x 5 cells, 25/4 r^2
+ * instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only occupied cells
  * cost time and memory: an agent that strays far from the crowd (a run that diverged, a robot
  * sent to a distant goal) neither coarsens the cells nor adds empty ones. h >= span 2^-26 keeps
  * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. */
@@ -212,7 +213,7 @@ static void grid_build(Grid *g, Work *wk, const double *q, double h)
         x1 = fmax(x1, q[2 * a]);
         y1 = fmax(y1, q[2 * a + 1]);
     }
-    g->h = fmax(h > 0 ? h : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
+    g->h = fmax(h > 0 ? h / 2 : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
     g->bits = hash_bits();
     for (c = 0; c < (1 << g->bits); c++) {
         wk->grid_slot[c] = -1;
@@ -238,14 +239,17 @@ static void grid_build(Grid *g, Work *wk, const double *q, double h)
     }
 }
 
-/* The agents b (b > a when `above`, else b != a) within radius r <= h of agent a, in index order. */
+/* The agents b (b > a when `above`, else b != a) within radius r of agent a, in index order. */
 static int grid_near(const Grid *g, const Work *wk, const double *q, int a, double r, int above, int *out)
 {
-    uint64_t key = cell_key(g, q, a), cx = key >> 27, cy = key & ((1u << 27) - 1), x, y;
+    uint64_t key = cell_key(g, q, a), cx = key >> 27, cy = key & ((1u << 27) - 1), x, y, R = 1;
     double r2 = r * r;
     int n = 0, k;
-    for (y = cy ? cy - 1 : 0; y <= cy + 1; y++) {
-        for (x = cx ? cx - 1 : 0; x <= cx + 1; x++) {
+    while ((double)R * g->h < r) { /* the cells within r of a's own, per axis */
+        R++;
+    }
+    for (y = cy > R ? cy - R : 0; y <= cy + R; y++) {
+        for (x = cx > R ? cx - R : 0; x <= cx + R; x++) {
             int c = wk->grid_slot[grid_slot(g, wk, (x << 27) | y)];
             for (k = c < 0 ? 0 : wk->grid_start[c]; c >= 0 && k < wk->grid_start[c + 1]; k++) {
                 int b = wk->grid_item[k];
@@ -297,6 +301,25 @@ static int call(crowd_fn fn, Sub *s)
 }
 
 #if CROWD_L > 0 && CROWD_RIGHT_HAND
+/* Whether agent b's weight for agent a is certainly an exact 0, so that skipping it leaves the
+ * sum bit for bit as it is: b is not closing in on a (d . (v_pref - v_b) < 0, w_j's clip) or lies
+ * beyond a's target (|d| > |p_T - p| + l, b_j's clip). The margins (1e-12 relative) exceed any
+ * rounding of the generated function's own arithmetic, so only clear cases are skipped; most
+ * candidates within reach are such cases (beside, behind, or around an agent at its goal). */
+static int weightless(const double *q, const double *qd, const double *v_pref, const double *p_T, double clearance,
+                      int a, int b)
+{
+    double dx = q[2 * b] - q[2 * a], dy = q[2 * b + 1] - q[2 * a + 1];
+    double ex = v_pref[0] - qd[2 * b], ey = v_pref[1] - qd[2 * b + 1];
+    double distance = sqrt(dx * dx + dy * dy);
+    double speeds = fabs(v_pref[0]) + fabs(v_pref[1]) + fabs(qd[2 * b]) + fabs(qd[2 * b + 1]);
+    double remaining = sqrt((p_T[0] - q[2 * a]) * (p_T[0] - q[2 * a]) + (p_T[1] - q[2 * a + 1]) * (p_T[1] - q[2 * a + 1]));
+    if (dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds) {
+        return 1;
+    }
+    return distance > (remaining + clearance) * (1 + 1e-12) + 1e-300;
+}
+
 /* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
 static int right_hand_weights(const double *p, const double *q, const double *qd, Work *wk, Sub *s)
 {
@@ -313,6 +336,9 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         int n = grid_near(&g, wk, q, a, reach, 0, wk->cand);
         for (k = 0; k < n; k++) {
             int b = wk->cand[k];
+            if (weightless(q, qd, wk->v_pref + 2 * a, wk->p_T + 2 * a, clearance, a, b)) {
+                continue;
+            }
             s->arg[0] = wk->v_pref + 2 * a;
             s->arg[1] = q + 2 * a;
             s->arg[2] = wk->p_T + 2 * a;

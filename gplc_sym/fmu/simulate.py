@@ -28,7 +28,7 @@ from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
 from ..laws import Law
-from ..record import Samples
+from ..record import Samples, block_samples
 from ..simulate import SimulationError
 from .contract import STEP_NAME
 from .variables import NOISE_STEP, law_output_names, naming
@@ -36,7 +36,6 @@ from .variables import NOISE_STEP, law_output_names, naming
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
 ME_MAX_STEP = 1e-3
-BLOCK = 256
 """Rows per block handed from the fmpy thread to the writer."""
 
 
@@ -159,14 +158,14 @@ def fmu_samples(law: Law, scenario, kind: str, path: Path, stop: Callable[[], bo
                   model_description=loaded.model_description, fmu_instance=loaded.fresh())
     if kind == "me":
         kwargs.update(solver="CVode", relative_tolerance=ME_TOLERANCE, step_size=ME_MAX_STEP, record_events=False)
-    for rows in _streamed(loaded, kwargs, stop):
+    for rows in _streamed(loaded, kwargs, stop, block_samples(law.n)):
         block = to_samples(rows, law)
         _check_finite(block, law, loaded)
         yield block
 
 
-def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iterator[list]:
-    """fmpy.simulate_fmu in a worker thread, its recorded rows handed over in blocks.
+def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool], block: int) -> Iterator[list]:
+    """fmpy.simulate_fmu in a worker thread, its recorded rows handed over in blocks of `block`.
 
     Leaving the iterator early (an error downstream), or stop() turning true, stops the
     simulation at its next step and joins the thread; the rows so far are handed over.
@@ -177,7 +176,7 @@ def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool]) -> Iter
 
     def step_finished(time, recorder) -> bool:
         reached[0] = time
-        if len(recorder.rows) >= BLOCK:
+        if len(recorder.rows) >= block:
             taken = recorder.rows[:]
             del recorder.rows[:len(taken)]
             blocks.put(("rows", taken))
