@@ -47,12 +47,14 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define PAIR_CAPACITY (16 * CROWD_N + 64)
 #define ROW_CAPACITY (CROWD_RPP * (PAIR_CAPACITY + CROWD_M * CROWD_N))
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
+#define AROUND 25 /* the grid's cells around a cell (grid_around) */
 
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
     double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
     int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell;
+    int *grid_around, *grid_around_count;
     uint64_t *grid_key;
     int *nb_index, *nb_count, *nb_dropped;
     void *nb_work;
@@ -104,6 +106,8 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->grid_item = take(&b, CROWD_N, sizeof(int));
     wk->grid_cell = take(&b, CROWD_N, sizeof(int));
     wk->grid_key = take(&b, CROWD_N, sizeof(uint64_t));
+    wk->grid_around = take(&b, (size_t)AROUND * CROWD_N, sizeof(int));
+    wk->grid_around_count = take(&b, CROWD_N, sizeof(int));
 #if CROWD_DECENTRALIZED
     wk->nb_index = take(&b, (size_t)CROWD_N * (CROWD_K > 0 ? CROWD_K : 1), sizeof(int));
     wk->nb_count = take(&b, CROWD_N, sizeof(int));
@@ -174,14 +178,18 @@ static void sort_ints(int *v, int n)
 }
 
 #if CROWD_RIGHT_HAND || !CROWD_DECENTRALIZED
-/* A uniform grid of cells of side h = half the query radius (a query scans 5 x 5 cells, 25/4 r^2
+/* A uniform grid of cells of side h = half the query radius r (a query scans 5 x 5 cells, 25/4 r^2
  * instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only occupied cells
  * cost time and memory: an agent that strays far from the crowd (a run that diverged, a robot
  * sent to a distant goal) neither coarsens the cells nor adds empty ones. h >= span 2^-26 keeps
- * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. */
+ * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. The occupied cells
+ * around a cell are looked up once per evaluation, when its first agent asks (AROUND at most:
+ * h >= r / 2, so R <= 2 cells per axis). */
+
 typedef struct {
     double x0, y0, h;
     int bits;
+    uint64_t R; /* cells per axis within r of a cell */
 } Grid;
 
 static uint64_t cell_key(const Grid *g, const double *q, int a)
@@ -190,18 +198,19 @@ static uint64_t cell_key(const Grid *g, const double *q, int a)
     return (cx << 27) | cy;
 }
 
-/* The slot of key in the open-addressing table: where it is, or the empty slot it would take. */
-static int grid_slot(const Grid *g, const Work *wk, uint64_t key)
+/* The cell of `key`, or -1 (the open-addressing table is at most half full). */
+static int grid_find(const Grid *g, const Work *wk, uint64_t key)
 {
     int mask = (1 << g->bits) - 1, s = (int)((key * 0x9E3779B97F4A7C15ull) >> (64 - g->bits));
     while (wk->grid_slot[s] >= 0 && wk->grid_key[wk->grid_slot[s]] != key) {
         s = (s + 1) & mask;
     }
-    return s;
+    return wk->grid_slot[s] >= 0 ? wk->grid_slot[s] : -1 - s; /* not found: -1 - its free slot */
 }
 
-/* Bin the agents: grid_start/grid_item list each occupied cell's agents in index order. */
-static void grid_build(Grid *g, Work *wk, const double *q, double h)
+/* Bin the agents for queries of radius r: grid_start/grid_item list each occupied cell's agents
+ * in index order. */
+static void grid_build(Grid *g, Work *wk, const double *q, double r)
 {
     double x1 = q[0], y1 = q[1];
     int a, c, cells = 0;
@@ -213,21 +222,27 @@ static void grid_build(Grid *g, Work *wk, const double *q, double h)
         x1 = fmax(x1, q[2 * a]);
         y1 = fmax(y1, q[2 * a + 1]);
     }
-    g->h = fmax(h > 0 ? h / 2 : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
+    g->h = fmax(r > 0 ? r / 2 : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
+    g->R = 1;
+    while ((double)g->R * g->h < r) {
+        g->R++;
+    }
     g->bits = hash_bits();
     for (c = 0; c < (1 << g->bits); c++) {
         wk->grid_slot[c] = -1;
     }
     for (a = 0; a < CROWD_N; a++) {
         uint64_t key = cell_key(g, q, a);
-        int s = grid_slot(g, wk, key);
-        if (wk->grid_slot[s] < 0) {
-            wk->grid_slot[s] = cells;
+        int found = grid_find(g, wk, key);
+        if (found < 0) {
+            wk->grid_slot[-1 - found] = cells;
+            found = cells;
             wk->grid_key[cells] = key;
+            wk->grid_around_count[cells] = -1;
             wk->grid_start[++cells] = 0;
         }
-        wk->grid_cell[a] = wk->grid_slot[s];
-        wk->grid_start[wk->grid_cell[a] + 1]++;
+        wk->grid_cell[a] = found;
+        wk->grid_start[found + 1]++;
     }
     wk->grid_start[0] = 0;
     for (c = 0; c < cells; c++) {
@@ -239,28 +254,42 @@ static void grid_build(Grid *g, Work *wk, const double *q, double h)
     }
 }
 
-/* The agents b (b > a when `above`, else b != a) within radius r of agent a, in index order. */
-static int grid_near(const Grid *g, const Work *wk, const double *q, int a, double r, int above, int *out)
+/* The occupied cells within R cells of cell c, looked up on first use. */
+static const int *grid_around(const Grid *g, Work *wk, int c, int *count)
 {
-    uint64_t key = cell_key(g, q, a), cx = key >> 27, cy = key & ((1u << 27) - 1), x, y, R = 1;
-    double r2 = r * r;
-    int n = 0, k;
-    while ((double)R * g->h < r) { /* the cells within r of a's own, per axis */
-        R++;
-    }
-    for (y = cy > R ? cy - R : 0; y <= cy + R; y++) {
-        for (x = cx > R ? cx - R : 0; x <= cx + R; x++) {
-            int c = wk->grid_slot[grid_slot(g, wk, (x << 27) | y)];
-            for (k = c < 0 ? 0 : wk->grid_start[c]; c >= 0 && k < wk->grid_start[c + 1]; k++) {
-                int b = wk->grid_item[k];
-                double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
-                if ((above ? b > a : b != a) && dx * dx + dy * dy <= r2) {
-                    out[n++] = b;
+    int *around = wk->grid_around + (size_t)AROUND * c;
+    if (wk->grid_around_count[c] < 0) {
+        uint64_t cx = wk->grid_key[c] >> 27, cy = wk->grid_key[c] & ((1u << 27) - 1), x, y;
+        int n = 0;
+        for (y = cy > g->R ? cy - g->R : 0; y <= cy + g->R; y++) {
+            for (x = cx > g->R ? cx - g->R : 0; x <= cx + g->R; x++) {
+                int found = grid_find(g, wk, (x << 27) | y);
+                if (found >= 0) {
+                    around[n++] = found;
                 }
             }
         }
+        wk->grid_around_count[c] = n;
     }
-    sort_ints(out, n);
+    *count = wk->grid_around_count[c];
+    return around;
+}
+
+/* The agents b (b > a when `above`, else b != a) within radius r of agent a, in no set order. */
+static int grid_near(const Grid *g, Work *wk, const double *q, int a, double r, int above, int *out)
+{
+    double r2 = r * r;
+    int n = 0, cells, k, j;
+    const int *around = grid_around(g, wk, wk->grid_cell[a], &cells);
+    for (j = 0; j < cells; j++) {
+        for (k = wk->grid_start[around[j]]; k < wk->grid_start[around[j] + 1]; k++) {
+            int b = wk->grid_item[k];
+            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
+            if ((above ? b > a : b != a) && dx * dx + dy * dy <= r2) {
+                out[n++] = b;
+            }
+        }
+    }
     return n;
 }
 
@@ -333,12 +362,15 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
-        int n = grid_near(&g, wk, q, a, reach, 0, wk->cand);
+        int n = grid_near(&g, wk, q, a, reach, 0, wk->cand), m = 0;
         for (k = 0; k < n; k++) {
-            int b = wk->cand[k];
-            if (weightless(q, qd, wk->v_pref + 2 * a, wk->p_T + 2 * a, clearance, a, b)) {
-                continue;
+            if (!weightless(q, qd, wk->v_pref + 2 * a, wk->p_T + 2 * a, clearance, a, wk->cand[k])) {
+                wk->cand[m++] = wk->cand[k];
             }
+        }
+        sort_ints(wk->cand, m); /* the symbolic sum's order */
+        for (k = 0; k < m; k++) {
+            int b = wk->cand[k];
             s->arg[0] = wk->v_pref + 2 * a;
             s->arg[1] = q + 2 * a;
             s->arg[2] = wk->p_T + 2 * a;
@@ -528,6 +560,7 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
     grid_build(&grid, wk, q, reach);
     for (a = 0; a < CROWD_N; a++) {
         int n = grid_near(&grid, wk, q, a, reach, 1, wk->cand);
+        sort_ints(wk->cand, n); /* pairs, and so rows, in the all-pairs law's order */
         for (k = 0; k < n; k++) {
             int b = wk->cand[k], row;
             if (!overlapping(q, r, a, b)) {
