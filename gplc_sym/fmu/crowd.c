@@ -77,7 +77,6 @@ static void *take(Bump *b, size_t count, size_t size)
     return p;
 }
 
-/* Lay out (base NULL: only measure) the work of one evaluation; returns its bytes. */
 /* log2 of the grid's hash slots: a power of two >= 2 N, so the table stays at most half full. */
 static int hash_bits(void)
 {
@@ -88,6 +87,7 @@ static int hash_bits(void)
     return bits;
 }
 
+/* Lay out (base NULL: only measure) the work of one evaluation; returns its bytes. */
 static size_t carve(Work *wk, unsigned char *base)
 {
     Bump b = {base, 0};
@@ -185,7 +185,6 @@ static void sort_ints(int *v, int n)
  * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. The occupied cells
  * around a cell are looked up once per evaluation, when its first agent asks (AROUND at most:
  * h >= r / 2, so R <= 2 cells per axis). */
-
 typedef struct {
     double x0, y0, h;
     int bits;
@@ -198,22 +197,27 @@ static uint64_t cell_key(const Grid *g, const double *q, int a)
     return (cx << 27) | cy;
 }
 
-/* The cell of `key`, or -1 (the open-addressing table is at most half full). */
+/* The cell of `key`, or -1 - the free slot it would take (open addressing, at most half full). */
 static int grid_find(const Grid *g, const Work *wk, uint64_t key)
 {
     int mask = (1 << g->bits) - 1, s = (int)((key * 0x9E3779B97F4A7C15ull) >> (64 - g->bits));
     while (wk->grid_slot[s] >= 0 && wk->grid_key[wk->grid_slot[s]] != key) {
         s = (s + 1) & mask;
     }
-    return wk->grid_slot[s] >= 0 ? wk->grid_slot[s] : -1 - s; /* not found: -1 - its free slot */
+    return wk->grid_slot[s] >= 0 ? wk->grid_slot[s] : -1 - s;
 }
 
 /* Bin the agents for queries of radius r: grid_start/grid_item list each occupied cell's agents
- * in index order. */
-static void grid_build(Grid *g, Work *wk, const double *q, double r)
+ * in index order. Non-zero (nothing binned) when a position is not finite. */
+static int grid_build(Grid *g, Work *wk, const double *q, double r)
 {
     double x1 = q[0], y1 = q[1];
     int a, c, cells = 0;
+    for (a = 0; a < NC; a++) {
+        if (!isfinite(q[a])) {
+            return 1;
+        }
+    }
     g->x0 = q[0];
     g->y0 = q[1];
     for (a = 1; a < CROWD_N; a++) {
@@ -252,6 +256,7 @@ static void grid_build(Grid *g, Work *wk, const double *q, double r)
     for (a = 0; a < CROWD_N; a++) { /* counting sort, stable: each cell in index order */
         wk->grid_item[wk->cand[wk->grid_cell[a]]++] = a;
     }
+    return 0;
 }
 
 /* The occupied cells within R cells of cell c, looked up on first use. */
@@ -346,7 +351,7 @@ static int weightless(const double *q, const double *qd, const double *v_pref, c
     if (dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds) {
         return 1;
     }
-    return distance > (remaining + clearance) * (1 + 1e-12) + 1e-300;
+    return distance > (remaining + clearance) * (1 + 1e-12);
 }
 
 /* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
@@ -358,7 +363,9 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
-    grid_build(&g, wk, q, reach);
+    if (grid_build(&g, wk, q, reach)) {
+        return 1;
+    }
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
@@ -557,7 +564,9 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
     s->res[0] = A;
     s->res[1] = bh;
     s->res[2] = act;
-    grid_build(&grid, wk, q, reach);
+    if (grid_build(&grid, wk, q, reach)) {
+        return 1;
+    }
     for (a = 0; a < CROWD_N; a++) {
         int n = grid_near(&grid, wk, q, a, reach, 1, wk->cand);
         sort_ints(wk->cand, n); /* pairs, and so rows, in the all-pairs law's order */

@@ -267,7 +267,7 @@ def _write_zip(root: Path, out: Path) -> None:
                 entry.create_system = 3
                 executable = path.suffix == ".so" or path.name == "build.sh"
                 entry.external_attr = (0o755 if executable else 0o644) << 16
-                archive.writestr(entry, path.read_bytes(), compresslevel=9)
+                archive.writestr(entry, path.read_bytes(), compresslevel=6)
         os.chmod(temporary, 0o644)
         os.replace(temporary, out)
     except BaseException:
