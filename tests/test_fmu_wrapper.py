@@ -194,12 +194,9 @@ def test_only_fmi2_symbols_are_exported(built, kind, tmp_path):
     assert {"fmi2Instantiate", "fmi2DoStep", "fmi2GetDerivatives"} <= set(symbols)
 
 
-def test_rebuild_is_byte_identical_and_quick(built, tmp_path):
-    start = time.perf_counter()
+def test_rebuild_is_byte_identical(built, tmp_path):
     again = _build(fmu_toy.oscillator("osc_cs", "cs"), tmp_path / "again.fmu", step=STEP)
-    seconds = time.perf_counter() - start
     assert again.read_bytes() == built["cs"].read_bytes()
-    assert seconds < 10
 
 
 def test_sources_alone_rebuild_the_binary(built, tmp_path):

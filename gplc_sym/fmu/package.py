@@ -223,7 +223,11 @@ def _build_script(info: ModelInfo) -> str:
         'CC="${CC:-cc}"\n'
         'OBJ="$(mktemp -d)"\n'
         "trap 'rm -rf \"$OBJ\"' EXIT\n"
-        + "".join(f'$CC {unit_flags} -c {name} -o "$OBJ/{Path(name).stem}.o"\n' for name, unit_flags in units)
+        "# the units compile side by side; wait stops the script at the first that failed\n"
+        'pids=""\n'
+        + "".join(f'$CC {unit_flags} -c {name} -o "$OBJ/{Path(name).stem}.o" &\npids="$pids $!"\n'
+                  for name, unit_flags in units)
+        + 'for pid in $pids; do wait "$pid"; done\n'
         + f"mkdir -p ../binaries/{PLATFORM}\n"
         f'$CC -shared -o {library} {objects} {shlex.join(_LINK_LIBS)}\n'
     )
