@@ -1,11 +1,13 @@
 """The GPLC circle swap through the FMU's stepping alone, checked every few steps: for N too
 large for circle_swap.py's recorded run in one sitting.
 
-    python experiments/bench/swap_core.py [--n 10000] [--check-every 20] [--progress-every 5000]
+    python experiments/bench/swap_core.py [--n 10000] [--formulation norm-decentralized]
+        [--check-every 20] [--progress-every 5000]
 
 Why: at N = 10 000 the swap is 212 807 steps; circle_swap.py runs it twice (stepping alone, then
 recorded through fmpy and HDF5), which this machine cannot fit into one session. This runs it
-once: circle_swap.py's scenario and GPLC parameters, its FMU (gplc_sym.fmu.products.cached_fmu),
+once: circle_swap.py's scenario and GPLC parameters (another formulation if asked), its FMU
+(gplc_sym.fmu.products.cached_fmu, timed: build_s, a first-use build unless cached),
 fmi2DoStep one 0.05 s step after another (timed: core ms / step, as circle_swap.py's core), and
 every `check_every` steps reads the positions and velocities: the smallest centre distance of
 any two robots (scipy's k-d tree; so a contact shorter than the check interval can be missed) and
@@ -31,7 +33,7 @@ from baselines import circle_swap  # noqa: E402
 from circle_swap import gplc_scenario, write_toml  # noqa: E402
 
 
-def run(n: int, check_every: int, progress_every: int) -> dict:
+def run(n: int, formulation: str, check_every: int, progress_every: int) -> dict:
     import fmpy
     from fmpy.fmi2 import FMU2Slave
     from gplc_sym.fmu.products import cached_fmu
@@ -40,9 +42,12 @@ def run(n: int, check_every: int, progress_every: int) -> dict:
     from gplc_sym.scenario import load_scenario
     swap = circle_swap(n)
     with tempfile.TemporaryDirectory(prefix="swap_core_") as folder:
-        scenario = load_scenario(write_toml(gplc_scenario(swap, f"swap_core_{n}"), Path(folder) / "swap.toml"))
-        law = law_of(scenario)
-        unzipped = fmpy.extract(str(cached_fmu(law, "cs")), unzipdir=str(Path(folder) / "fmu"))
+        data = {**gplc_scenario(swap, f"swap_core_{n}"), "formulation": formulation}
+        law = law_of(load_scenario(write_toml(data, Path(folder) / "swap.toml")))
+        start = time.perf_counter()
+        fmu = cached_fmu(law, "cs")
+        build_s = time.perf_counter() - start
+        unzipped = fmpy.extract(str(fmu), unzipdir=str(Path(folder) / "fmu"))
         md = fmpy.read_model_description(unzipped)
         vr = {v.name: v.valueReference for v in md.modelVariables}
         slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
@@ -72,7 +77,7 @@ def run(n: int, check_every: int, progress_every: int) -> dict:
         arrived = int((np.hypot(*(q - swap.goals).T) < swap.goal_tolerance).sum())
         slave.terminate()
         slave.freeInstance()
-    return {"n": n, "steps": swap.n_steps, "core_ms_per_step": 1e3 * core / swap.n_steps, "arrived": arrived,
+    return {"n": n, "formulation": formulation, "build_s": build_s, "steps": swap.n_steps, "core_ms_per_step": 1e3 * core / swap.n_steps, "arrived": arrived,
             "min_distance_ratio": min_distance / (2 * swap.body_radius), "max_speed": max_speed,
             "check_every": check_every}
 
@@ -80,10 +85,11 @@ def run(n: int, check_every: int, progress_every: int) -> dict:
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10000)
+    ap.add_argument("--formulation", default="norm-decentralized")
     ap.add_argument("--check-every", type=int, default=20, help="steps between distance and speed checks")
     ap.add_argument("--progress-every", type=int, default=5000, help="steps between progress lines")
     args = ap.parse_args(argv)
-    print(json.dumps(run(args.n, args.check_every, args.progress_every)))
+    print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every)))
     return 0
 
 
