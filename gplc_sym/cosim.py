@@ -119,6 +119,7 @@ def cosim_samples(law: Law, scenario, communication_step: float,
     controller = _Slave(load(cached_fmu(law, "controller"), "controller"))
     plant = _Slave(load(cached_fmu(law, "plant", PLANT_STEP), "plant"))
     rows: list[tuple[float, list[float], list[float]]] = []
+    block = block_samples(law.n)
     reached = 0.0
     try:
         for sample in _master(controller, plant, law, communication_step, n_steps):
@@ -126,7 +127,7 @@ def cosim_samples(law: Law, scenario, communication_step: float,
             reached = sample[0]
             if stop():
                 break
-            if len(rows) == block_samples(law.n):
+            if len(rows) == block:
                 yield _to_samples(rows, law)
                 rows = []
     except FMICallException as exc:

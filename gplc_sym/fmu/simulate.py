@@ -36,7 +36,6 @@ from .variables import NOISE_STEP, law_output_names, naming
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
 ME_TOLERANCE = 1e-10
 ME_MAX_STEP = 1e-3
-"""Rows per block handed from the fmpy thread to the writer."""
 
 
 class FMUError(SimulationError):
