@@ -18,8 +18,8 @@ public API on the same task, and writes into DIR (default experiments/bench/resu
 
 GPLC, exactly: the task is written as a scenario TOML (format of experiments/scenarios/
 circle16.toml: norm-decentralized, step = dt = 0.05 s, mass 10, buffer 0.9 m, omega 4, zeta 1,
-max_speed 1.5, relax_time 1.0, right-hand deadlock resolution at 45 degrees, engine "crowd" (the O(N) engine
-at every N, also at 16 where "auto" would pick the symbolic one), radius 0.5 m and goal_tolerance
+max_speed 1.5, relax_time 1.0, right-hand deadlock resolution at 45 degrees, engine "crowd" (the
+O(N) engine at every N, also at 16 where "auto" would pick the symbolic one), radius 0.5 m and goal_tolerance
 0.05 m for the measures, duration = the baselines' time limit rounded up to whole output
 intervals), loaded with gplc_sym.scenario.load_scenario, derived with gplc_sym.laws.law_of
 (timed: `derive_s`), its FMU built by gplc_sym.fmu.products.cached_fmu(law, "cs") (timed:
@@ -61,9 +61,9 @@ DEFAULT_N = (16, 64, 256, 1024, 4096, 10000)
 METHODS = ("orca", "cbf", "gplc")
 SLOPE_FROM = 256
 MAX_AGENT_SAMPLES = 2 * 10 ** 7
-# right_hand_angle 45 (default 75) and relax_time 1.0 (0.5 elsewhere): the best of 18 settings
-# (angle 30/45/75, relax_time 0.5/1/2, buffer 0.9/1.2) in a sweep at N = 256, where the
-# defaults leave 9 robots behind after a divergence (README "Scale": the table and why).
+# right_hand_angle 45 (default 75) and relax_time 1.0 (0.5 elsewhere): one of the three settings of
+# circle_swap_tuning.py's 18 at N = 256 (docs/circle_swap_tuning.md) that brought all 256 robots
+# home without a body contact; the defaults leave 9 behind after a squeeze diverged (README "Scale").
 GPLC_PARAMETERS = {"mass": 10.0, "buffer": 0.9, "omega": 4.0, "zeta": 1.0, "max_speed": 1.5,
                    "relax_time": 1.0, "deadlock_resolution": "right-hand", "right_hand_angle": 45.0,
                    "engine": "crowd"}
