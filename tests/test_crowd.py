@@ -14,6 +14,7 @@ import pytest
 from gplc_sym.crowd import CrowdController
 from gplc_sym.fmu.package import fmu_files
 from gplc_sym.fmu.products import agent_law, model_for
+from gplc_sym.fmu.simulate import FMUError
 from gplc_sym.formulations import Structure, build_controller
 from gplc_sym.kkt import evaluate
 from gplc_sym.results import read_run
@@ -150,6 +151,19 @@ def test_a_robot_far_from_the_crowd_changes_nothing(tmp_path, formulation):
     for name in ("position", "velocity", "control_force", "applied_force"):
         np.testing.assert_array_equal(getattr(fmu, name), getattr(python, name), err_msg=name)
     np.testing.assert_array_equal(fmu.active_count, python.active_count)
+
+
+def test_a_jam_beyond_the_c_capacity_is_named(tmp_path):
+    """600 robots on a 1 m grid, every one overlapping its 8 neighbours: one group of 2 255 active
+    rows, more than the C driver's 2048 for one joint KKT step. The FMU's error says so (and that
+    the python backend has no such limit) instead of a bare "the generated model failed"."""
+    agents = [{"position": [float(i % 24), float(i // 24)], "velocity": [0.0, 0.0]} for i in range(600)]
+    data = {"name": "jam", "formulation": "norm-centralized", "duration": 0.1, "step": 0.05,
+            "output_interval": 0.05, "agents": agents,
+            "parameters": {"mass": 10.0, "buffer": 0.9, "omega": 4.0, "zeta": 1.0, "engine": "crowd"}}
+    with pytest.raises(FMUError, match="more than 2048 active rows.*python backend has no such limit"):
+        run(tmp_path, data, "fmu-cs", "jam")
+    assert not (tmp_path / "jam.h5").exists()
 
 
 def test_crowd_record_has_counts_and_no_rows(tmp_path):

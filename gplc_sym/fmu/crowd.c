@@ -49,6 +49,15 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
 #define AROUND 25 /* the grid's cells around a cell (grid_around) */
 
+/* gplc_crowd_model's non-zero statuses; gplc_crowd_failure says what each means. */
+enum {
+    CROWD_CALL_FAILED = 1, /* a generated function returned non-zero */
+    CROWD_TOO_MANY_ROWS,
+    CROWD_GROUP_TOO_LARGE,
+    CROWD_SEARCH_FAILED,
+    CROWD_NOT_FINITE
+};
+
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
     double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
@@ -215,7 +224,7 @@ static int grid_build(Grid *g, Work *wk, const double *q, double r)
     int a, c, cells = 0;
     for (a = 0; a < NC; a++) {
         if (!isfinite(q[a])) {
-            return 1;
+            return CROWD_NOT_FINITE;
         }
     }
     g->x0 = q[0];
@@ -359,12 +368,13 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
 {
     Grid g;
     double reach = 0;
-    int a, k;
+    int a, k, status;
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
-    if (grid_build(&g, wk, q, reach)) {
-        return 1;
+    status = grid_build(&g, wk, q, reach);
+    if (status) {
+        return status;
     }
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
@@ -416,8 +426,11 @@ static int navigation(const double *p, double t, const double *q, const double *
         }
     }
 #if CROWD_RIGHT_HAND
-    if (right_hand_weights(p, q, qd, wk, s)) {
-        return 1;
+    {
+        int status = right_hand_weights(p, q, qd, wk, s);
+        if (status) {
+            return status;
+        }
     }
     angle = p[CROWD_P_RIGHT_HAND_ANGLE] * PI / 180;
 #endif
@@ -461,7 +474,7 @@ static int decentralized(const double *p, const double *q, const double *qd, Wor
     status = gplc_nb_search(CROWD_N, q, r, CROWD_NORM ? GPLC_NB_NORM : GPLC_NB_COMPONENT, CROWD_K, radius, 0.0,
                             wk->nb_work, wk->nb_bytes, wk->nb_index, wk->nb_count, wk->nb_dropped, &dropped);
     if (status != GPLC_NB_OK) {
-        return 1;
+        return CROWD_SEARCH_FAILED;
     }
     for (a = 0; a < CROWD_N; a++) {
         int *slot = wk->cand, m = 0, o;
@@ -552,7 +565,7 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
     const double *r = p + CROWD_P_BUFFER, *mass = p + CROWD_P_MASS;
     double A[4 * CROWD_RPP], bh[CROWD_RPP], act[CROWD_RPP], dp[2], dv[2];
     double reach = overlap_distance(r);
-    int a, k, e, n_rows = 0, n_links = 0, regularized = 0, groups, g_;
+    int a, k, e, n_rows = 0, n_links = 0, regularized = 0, groups, g_, status;
     Grid grid;
     for (a = 0; a < CROWD_N; a++) {
         wk->qdd[2 * a] = wk->f[2 * a] / mass[a];
@@ -564,8 +577,9 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
     s->res[0] = A;
     s->res[1] = bh;
     s->res[2] = act;
-    if (grid_build(&grid, wk, q, reach)) {
-        return 1;
+    status = grid_build(&grid, wk, q, reach);
+    if (status) {
+        return status;
     }
     for (a = 0; a < CROWD_N; a++) {
         int n = grid_near(&grid, wk, q, a, reach, 1, wk->cand);
@@ -589,7 +603,7 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
             for (row = 0; row < CROWD_RPP; row++) {
                 if (act[row] > 0.5) {
                     if (n_rows >= ROW_CAPACITY || n_links >= ROW_CAPACITY) {
-                        return 1;
+                        return CROWD_TOO_MANY_ROWS;
                     }
                     wk->row_i[n_rows] = a;
                     wk->row_j[n_rows] = b;
@@ -617,7 +631,7 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
             for (row = 0; row < CROWD_RPP; row++) {
                 if (act[row] > 0.5) {
                     if (n_rows >= ROW_CAPACITY) {
-                        return 1;
+                        return CROWD_TOO_MANY_ROWS;
                     }
                     wk->row_i[n_rows] = a;
                     wk->row_j[n_rows] = -1;
@@ -677,7 +691,7 @@ static int centralized(const double *p, const double *q, const double *qd, Work 
             continue;
         }
         if (m > GROUP_ROWS) {
-            return 1;
+            return CROWD_GROUP_TOO_LARGE;
         }
         for (k = 0; k < n_agents; k++) {
             int b = members[k];
@@ -740,25 +754,22 @@ int gplc_crowd_model(const casadi_real **arg, casadi_real **res, casadi_int *iw,
     double counts[3];
     Work wk;
     Sub s;
-    int k;
+    int k, status;
     (void)mem;
     carve(&wk, (unsigned char *)(w + 0));
     s.arg = arg + 16;
     s.res = res + 16;
     s.iw = iw;
     s.w = w + work_doubles();
-    if (navigation(p, t, q, qd, &wk, &s)) {
-        return 1;
-    }
+    status = navigation(p, t, q, qd, &wk, &s);
 #if CROWD_DECENTRALIZED
-    if (decentralized(p, q, qd, &wk, &s, counts)) {
-        return 1;
-    }
+    status = status ? status : decentralized(p, q, qd, &wk, &s, counts);
 #else
-    if (centralized(p, q, qd, &wk, &s, counts)) {
-        return 1;
-    }
+    status = status ? status : centralized(p, q, qd, &wk, &s, counts);
 #endif
+    if (status) {
+        return status;
+    }
 #if !CROWD_CONTROLLER
     if (res[0]) {
         double power = 0;
@@ -780,6 +791,24 @@ int gplc_crowd_model(const casadi_real **arg, casadi_real **res, casadi_int *iw,
         res[1][2 * NC + 2] = counts[2];
     }
     return 0;
+}
+
+const char *gplc_crowd_failure(int status)
+{
+    switch (status) {
+    case CROWD_TOO_MANY_ROWS:
+        return "more active rows than the crowd engine's C driver holds (16 N + 64 overlapping pairs); "
+               "the python backend has no such limit";
+    case CROWD_GROUP_TOO_LARGE:
+        return "a group of agents joined by more than 2048 active rows, the crowd engine's C limit for one "
+               "joint KKT step (a denser jam than it was sized for); the python backend has no such limit";
+    case CROWD_SEARCH_FAILED:
+        return "the neighbour search refused its input";
+    case CROWD_NOT_FINITE:
+        return "a position is not finite";
+    default:
+        return "a generated function failed";
+    }
 }
 
 int gplc_crowd_model_checkout(void)

@@ -19,6 +19,8 @@
 
 int gplc_crowd_model(const casadi_real **arg, casadi_real **res, casadi_int *iw, casadi_real *w, int mem);
 int gplc_crowd_model_work(casadi_int *sz_arg, casadi_int *sz_res, casadi_int *sz_iw, casadi_int *sz_w);
+/* What a non-zero status of gplc_crowd_model means (the core's error message). */
+const char *gplc_crowd_failure(int status);
 int gplc_crowd_model_checkout(void);
 void gplc_crowd_model_release(int mem);
 void gplc_crowd_model_incref(void);

@@ -436,6 +436,7 @@ static EngineStatus check_finite(Engine *c, double t, const double *values, int 
 /* dx = f(p, t, x, u, m); y, z and r land in the instance. Fails on any non-finite result. */
 static EngineStatus evaluate(Engine *c, double t, const double *x, double *dx)
 {
+    int status;
     c->arg[0] = c->p;
     c->arg[1] = &t;
     c->arg[2] = x;
@@ -457,8 +458,13 @@ static EngineStatus evaluate(Engine *c, double t, const double *x, double *dx)
     if (check_finite(c, t, x, MODEL_NX, VR_X, NULL) != ENGINE_OK) {
         return ENGINE_ERROR;
     }
-    if (MODEL_EVAL(c->arg, c->res, c->iw, c->w, c->mem) != 0) {
+    status = MODEL_EVAL(c->arg, c->res, c->iw, c->w, c->mem);
+    if (status != 0) {
+#ifdef MODEL_FAILURE
+        return fail(c, "the generated model failed at t=%.17g: %s", t, MODEL_FAILURE(status));
+#else
         return fail(c, "the generated model failed at t=%.17g", t);
+#endif
     }
     if (check_finite(c, t, dx, MODEL_NX, VR_DX, NULL) != ENGINE_OK ||
         check_finite(c, t, c->y, MODEL_NY, VR_Y, NULL) != ENGINE_OK ||

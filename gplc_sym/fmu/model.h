@@ -34,6 +34,8 @@
  *   MODEL_EVAL, MODEL_WORK, MODEL_CHECKOUT, MODEL_RELEASE, MODEL_INCREF, MODEL_DECREF
  *                           the CasADi entry points <id>_model, <id>_model_work, ... declared
  *                           by the CasADi header that config.h includes
+ *   MODEL_FAILURE           optional: const char *(int status), what a non-zero status of
+ *                           MODEL_EVAL means (a driver's, e.g. the crowd engine's capacities)
  *   and these tables (C99 has no empty arrays: MODEL_LEN(n) gives an empty table one unused
  *   element):
  *   model_parameter_default[MODEL_LEN(MODEL_NP)]   default parameter values

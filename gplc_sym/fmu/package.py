@@ -182,6 +182,7 @@ def _config_h(info: ModelInfo, guid: str, step: float) -> str:
         "MODEL_EVAL": model,
         **{f"MODEL_{role.upper()}": f"{model}_{role}" for role in ("work", "checkout", "release",
                                                                    "incref", "decref")},
+        **({"MODEL_FAILURE": f"gplc_{info.driver}_failure"} if info.driver else {}),
     }
     return (
         f"/* config.h - the model-specific half of the FMI 2.0 wrapper for {info.identifier}.\n"
@@ -223,11 +224,11 @@ def _build_script(info: ModelInfo) -> str:
         'CC="${CC:-cc}"\n'
         'OBJ="$(mktemp -d)"\n'
         "trap 'rm -rf \"$OBJ\"' EXIT\n"
-        "# the units compile side by side; wait stops the script at the first that failed\n"
+        "# the units compile side by side; all are waited for, then any failure stops the script\n"
         'pids=""\n'
         + "".join(f'$CC {unit_flags} -c {name} -o "$OBJ/{Path(name).stem}.o" &\npids="$pids $!"\n'
                   for name, unit_flags in units)
-        + 'for pid in $pids; do wait "$pid"; done\n'
+        + 'failed=0\nfor pid in $pids; do wait "$pid" || failed=1; done\n[ "$failed" = 0 ]\n'
         + f"mkdir -p ../binaries/{PLATFORM}\n"
         f'$CC -shared -o {library} {objects} {shlex.join(_LINK_LIBS)}\n'
     )

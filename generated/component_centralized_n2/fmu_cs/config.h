@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{282922e3-b520-5bbc-81a3-f01245b65bed}"
+#define MODEL_GUID "{ce04a854-0334-5739-b00e-e968ebcbc050}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{23ec1fe5-3bc4-5121-8461-eb3eaaf3ef21}"
+#define MODEL_GUID "{5872eba9-ad2c-5c99-9ade-93580ecf0eeb}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{ecc9a487-db0f-5e3d-89a3-e11696e5a0bf}"
+#define MODEL_GUID "{fcdb61cd-7f09-5e21-8329-8f6e65c38db2}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

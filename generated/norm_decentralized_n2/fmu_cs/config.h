@@ -6,7 +6,7 @@
 #include "gplc_norm_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_decentralized_n2_cs"
-#define MODEL_GUID "{4707d9e4-6d6b-586d-9db1-55011a6478cf}"
+#define MODEL_GUID "{aef25d75-8861-5122-b324-43b955b7e495}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
