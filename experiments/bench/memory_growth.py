@@ -35,7 +35,7 @@ HERE = Path(__file__).resolve().parent
 sys.path.insert(0, str(HERE))  # circle_swap.py and baselines.py beside this file
 
 
-def peak_kb(field: str) -> float:
+def status_kb(field: str) -> float:
     """A memory field of /proc/self/status in kB (VmRSS: now, VmHWM: the high-water mark)."""
     for line in Path("/proc/self/status").read_text().splitlines():
         if line.startswith(field + ":"):
@@ -56,17 +56,17 @@ def child(n: int, duration: float, interval: float, backend: str, folder: Path) 
     data.update(duration=round(samples * interval, 9), output_interval=interval)
     scenario = load_scenario(write_toml(data, folder / f"{data['name']}.toml"))
     out = folder / f"{data['name']}.h5"
-    if backend.startswith("fmu"):  # the FMU embeds the duration: built (or found) before the peak is reset
-        cached_fmu(law_of(scenario), "cs" if backend == "fmu-cosim" else backend.split("-")[1])
+    if backend in ("fmu-cs", "fmu-me"):  # the FMU embeds the duration: built (or found) before the reset
+        cached_fmu(law_of(scenario), backend[len("fmu-"):])
     gc.collect()
     Path("/proc/self/clear_refs").write_text("5")  # Linux: VmHWM := the current RSS
-    rss_before = peak_kb("VmRSS") / 1024.0
+    rss_before = status_kb("VmRSS") / 1024.0
     start = time.perf_counter()
     run_scenario(scenario, out, backend=backend, force=True, constraints=False)
     wall = time.perf_counter() - start
     result = {"n": n, "duration": data["duration"], "steps": round(data["duration"] / scenario.step),
               "samples": samples + 1, "wall_s": wall, "file_mb": out.stat().st_size / 1e6,
-              "rss_before_mb": rss_before, "peak_rss_mb": peak_kb("VmHWM") / 1024.0}
+              "rss_before_mb": rss_before, "peak_rss_mb": status_kb("VmHWM") / 1024.0}
     out.unlink()
     return result
 
