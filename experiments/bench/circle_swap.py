@@ -204,32 +204,32 @@ def simulate_gplc(swap: Swap, backend: str = "fmu-cs", wall_budget: float | None
     return result
 
 
-def _core_per_step(law, scenario, budget: float | None) -> float:
-    """The FMU's stepping alone, as ORCA's `core`: fmi2DoStep of one 0.05 s step after another
-    over the whole swap (or as far as the wall budget reaches), nothing read or recorded."""
-    import fmpy
-    from fmpy.fmi2 import FMU2Slave
+def started_cs(law, step: float):
+    """The law's cs FMU (built on first use), loaded once per process as run_scenario loads it
+    (gplc_sym.fmu.simulate.load: so a run after this one reuses the extracted FMU and its
+    description), reset and initialized at the law's start: (instance, value references)."""
     from gplc_sym.fmu.products import cached_fmu
-    from gplc_sym.fmu.simulate import start_values
-    unzipped = fmpy.extract(str(cached_fmu(law, "cs")))
-    md = fmpy.read_model_description(unzipped)
-    vr = {v.name: v.valueReference for v in md.modelVariables}
-    slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
-                      instanceName="core")
-    slave.instantiate()
+    from gplc_sym.fmu.simulate import load, start_values
+    loaded = load(cached_fmu(law, "cs"), "cs")
+    vr = {v.name: v.valueReference for v in loaded.model_description.modelVariables}
+    slave = loaded.fresh()
     slave.setupExperiment(startTime=0.0)
-    values = start_values(law, "cs", scenario.step)
+    values = start_values(law, "cs", step)
     slave.enterInitializationMode()
     slave.setReal([vr[k] for k in values], list(values.values()))
     slave.exitInitializationMode()
+    return slave, vr
+
+
+def _core_per_step(law, scenario, budget: float | None) -> float:
+    """The FMU's stepping alone, as ORCA's `core`: fmi2DoStep of one 0.05 s step after another
+    over the whole swap (or as far as the wall budget reaches), nothing read or recorded."""
+    slave, _ = started_cs(law, scenario.step)
     start, steps = time.perf_counter(), 0
     while steps < scenario.n_steps and (budget is None or time.perf_counter() - start < budget):
         slave.doStep(steps * scenario.step, scenario.step)
         steps += 1
-    per_step = (time.perf_counter() - start) / max(steps, 1)
-    slave.terminate()
-    slave.freeInstance()
-    return per_step
+    return (time.perf_counter() - start) / max(steps, 1)
 
 
 def _gplc_result(swap: Swap, run, measured: dict, steps: int, wall: float, setup_s: float, cut: bool,

@@ -2,23 +2,27 @@
 large for circle_swap.py's recorded run in one sitting.
 
     python experiments/bench/swap_core.py [--n 10000] [--formulation norm-decentralized]
-        [--check-every 20] [--progress-every 5000]
+        [--check-every 20] [--progress-every 5000] [--steps S]
 
 Why: at N = 10 000 the swap is 212 807 steps; circle_swap.py runs it twice (stepping alone, then
 recorded through fmpy and HDF5), which this machine cannot fit into one session. This runs it
-once: circle_swap.py's scenario and GPLC parameters (another formulation if asked), its FMU
-(gplc_sym.fmu.products.cached_fmu, timed: build_s, a first-use build unless cached),
-fmi2DoStep one 0.05 s step after another (timed: core ms / step, as circle_swap.py's core), and
-every `check_every` steps reads the positions and velocities: the smallest centre distance of
-any two robots (scipy's k-d tree; so a contact shorter than the check interval can be missed) and
-the largest speed. At the end: robots within goal_tolerance of their goals. A progress line goes
-to stderr every `progress_every` steps; the result is one JSON line on stdout.
+once (or its first S steps): circle_swap.py's scenario and GPLC parameters (another formulation
+if asked), its FMU (gplc_sym.fmu.products.cached_fmu, timed: build_s, a first-use build unless
+cached; then setup_s: extracting it, reading its description, instantiating and initializing,
+circle_swap.started_cs), fmi2DoStep one 0.05 s step after another (timed: core ms / step, as
+circle_swap.py's core), and every `check_every` steps reads the positions and velocities: the
+smallest centre distance of any two robots (scipy's k-d tree; so a contact shorter than the
+check interval can be missed) and the largest speed. At the end: robots within goal_tolerance
+of their goals, and the process's peak RSS. A progress line goes to stderr every
+`progress_every` steps (the core time of those steps: a phase that slows shows); the result is
+one JSON line on stdout.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import resource
 import sys
 import tempfile
 import time
@@ -30,56 +34,46 @@ from scipy.spatial import cKDTree
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # circle_swap.py and baselines.py beside this file
 
 from baselines import circle_swap  # noqa: E402
-from circle_swap import gplc_scenario, write_toml  # noqa: E402
+from circle_swap import gplc_scenario, started_cs, write_toml  # noqa: E402
 
 
-def run(n: int, formulation: str, check_every: int, progress_every: int) -> dict:
-    import fmpy
-    from fmpy.fmi2 import FMU2Slave
+def run(n: int, formulation: str, check_every: int, progress_every: int, steps: int | None = None) -> dict:
     from gplc_sym.fmu.products import cached_fmu
-    from gplc_sym.fmu.simulate import start_values
     from gplc_sym.laws import law_of
     from gplc_sym.scenario import load_scenario
     swap = circle_swap(n)
+    steps = swap.n_steps if steps is None else min(steps, swap.n_steps)
     with tempfile.TemporaryDirectory(prefix="swap_core_") as folder:
         data = {**gplc_scenario(swap, f"swap_core_{n}"), "formulation": formulation}
         law = law_of(load_scenario(write_toml(data, Path(folder) / "swap.toml")))
         start = time.perf_counter()
-        fmu = cached_fmu(law, "cs")
+        cached_fmu(law, "cs")
         build_s = time.perf_counter() - start
-        unzipped = fmpy.extract(str(fmu), unzipdir=str(Path(folder) / "fmu"))
-        md = fmpy.read_model_description(unzipped)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        slave = FMU2Slave(guid=md.guid, unzipDirectory=unzipped, modelIdentifier=md.coSimulation.modelIdentifier,
-                          instanceName="swap_core")
-        slave.instantiate()
-        slave.setupExperiment(startTime=0.0)
-        values = start_values(law, "cs", swap.dt)
-        slave.enterInitializationMode()
-        slave.setReal([vr[k] for k in values], list(values.values()))
-        slave.exitInitializationMode()
+        slave, vr = started_cs(law, swap.dt)
+        setup_s = time.perf_counter() - start - build_s
         positions = [vr[f"agent[{i}].{c}"] for i in range(n) for c in "xy"]
         velocities = [vr[f"agent[{i}].v{c}"] for i in range(n) for c in "xy"]
-        core, min_distance, max_speed = 0.0, np.inf, 0.0
-        for k in range(swap.n_steps):
+        core, last, min_distance, max_speed = 0.0, 0.0, np.inf, 0.0
+        for k in range(steps):
             start = time.perf_counter()
             slave.doStep(k * swap.dt, swap.dt)
             core += time.perf_counter() - start
-            if (k + 1) % check_every == 0 or k + 1 == swap.n_steps:
+            if (k + 1) % check_every == 0 or k + 1 == steps:
                 q = np.array(slave.getReal(positions)).reshape(n, 2)
                 v = np.array(slave.getReal(velocities)).reshape(n, 2)
                 min_distance = min(min_distance, float(cKDTree(q).query(q, 2)[0][:, 1].min()))
                 max_speed = max(max_speed, float(np.hypot(*v.T).max()))
             if (k + 1) % progress_every == 0:
-                print(f"step {k + 1}/{swap.n_steps}: core {1e3 * core / (k + 1):.2f} ms/step, min d / 2r "
+                print(f"step {k + 1}/{steps}: core {1e3 * (core - last) / progress_every:.2f} ms/step over the last "
+                      f"{progress_every} ({1e3 * core / (k + 1):.2f} since the start), min d / 2r "
                       f"{min_distance / (2 * swap.body_radius):.3f}, max speed {max_speed:.3g} m/s",
                       file=sys.stderr, flush=True)
-        arrived = int((np.hypot(*(q - swap.goals).T) < swap.goal_tolerance).sum())
-        slave.terminate()
-        slave.freeInstance()
-    return {"n": n, "formulation": formulation, "build_s": build_s, "steps": swap.n_steps, "core_ms_per_step": 1e3 * core / swap.n_steps, "arrived": arrived,
+                last = core
+    return {"n": n, "formulation": formulation, "build_s": build_s, "setup_s": setup_s, "steps": steps,
+            "steps_planned": swap.n_steps, "core_ms_per_step": 1e3 * core / steps,
+            "arrived": int((np.hypot(*(q - swap.goals).T) < swap.goal_tolerance).sum()),
             "min_distance_ratio": min_distance / (2 * swap.body_radius), "max_speed": max_speed,
-            "check_every": check_every}
+            "check_every": check_every, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -88,8 +82,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--formulation", default="norm-decentralized")
     ap.add_argument("--check-every", type=int, default=20, help="steps between distance and speed checks")
     ap.add_argument("--progress-every", type=int, default=5000, help="steps between progress lines")
+    ap.add_argument("--steps", type=int, default=None, help="stop after this many steps (default: the whole swap)")
     args = ap.parse_args(argv)
-    print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every)))
+    print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every, args.steps)))
     return 0
 
 

@@ -346,21 +346,16 @@ static int call(crowd_fn fn, Sub *s)
 #if CROWD_L > 0 && CROWD_RIGHT_HAND
 /* Whether agent b's weight for agent a is certainly an exact 0, so that skipping it leaves the
  * sum bit for bit as it is: b is not closing in on a (d . (v_pref - v_b) < 0, w_j's clip) or lies
- * beyond a's target (|d| > |p_T - p| + l, b_j's clip). The margins (1e-12 relative) exceed any
- * rounding of the generated function's own arithmetic, so only clear cases are skipped; most
- * candidates within reach are such cases (beside, behind, or around an agent at its goal). */
-static int weightless(const double *q, const double *qd, const double *v_pref, const double *p_T, double clearance,
-                      int a, int b)
+ * beyond a's target (|d| > beyond = (|p_T - p| + l)(1 + 1e-12), b_j's clip, computed once per
+ * agent). The margins (1e-12 relative) exceed any rounding of the generated function's own
+ * arithmetic, so only clear cases are skipped; most candidates within reach are such cases
+ * (beside, behind, or around an agent at its goal). */
+static int weightless(const double *q, const double *qd, const double *v_pref, double beyond, int a, int b)
 {
     double dx = q[2 * b] - q[2 * a], dy = q[2 * b + 1] - q[2 * a + 1];
     double ex = v_pref[0] - qd[2 * b], ey = v_pref[1] - qd[2 * b + 1];
-    double distance = sqrt(dx * dx + dy * dy);
     double speeds = fabs(v_pref[0]) + fabs(v_pref[1]) + fabs(qd[2 * b]) + fabs(qd[2 * b + 1]);
-    double remaining = sqrt((p_T[0] - q[2 * a]) * (p_T[0] - q[2 * a]) + (p_T[1] - q[2 * a + 1]) * (p_T[1] - q[2 * a + 1]));
-    if (dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds) {
-        return 1;
-    }
-    return distance > (remaining + clearance) * (1 + 1e-12);
+    return dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds || dx * dx + dy * dy > beyond * beyond;
 }
 
 /* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
@@ -378,10 +373,13 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
     }
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
+        const double *p_T = wk->p_T + 2 * a;
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
+        /* b_j's clip: nothing counts beyond |p_T - p| + l (the margin as weightless's) */
+        double beyond = (hypot(p_T[0] - q[2 * a], p_T[1] - q[2 * a + 1]) + clearance) * (1 + 1e-12);
         int n = grid_near(&g, wk, q, a, reach, 0, wk->cand), m = 0;
         for (k = 0; k < n; k++) {
-            if (!weightless(q, qd, wk->v_pref + 2 * a, wk->p_T + 2 * a, clearance, a, wk->cand[k])) {
+            if (!weightless(q, qd, wk->v_pref + 2 * a, beyond, a, wk->cand[k])) {
                 wk->cand[m++] = wk->cand[k];
             }
         }
