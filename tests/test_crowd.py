@@ -6,6 +6,7 @@ Python driver against the C driver inside the FMU.
 """
 
 import math
+import re
 from pathlib import Path
 
 import numpy as np
@@ -174,15 +175,20 @@ def test_crowd_record_has_counts_and_no_rows(tmp_path):
 
 
 def test_generated_code_does_not_depend_on_n():
-    """The FMU's C is the same for 16 and 10 000 agents but for the sizes in crowd_config.h."""
-    texts = {}
+    """The FMU's C is the same for 16 and 10 000 agents but for the sizes in crowd_config.h, and
+    its config.h (names, defaults as runs, model.h) but for numbers: the binary's size and build
+    time do not follow N."""
+    texts, configs = {}, {}
     for n in (16, 10000):
         info, functions = model_for(agent_law(Structure("norm-decentralized", n, 0, 1, 8, False, "right-hand",
                                                         engine="crowd")), "cs")
         files = fmu_files(info, functions)
         texts[n] = files[f"sources/{info.identifier}.c"].replace(info.identifier, "ID").split("\n", 3)[3]
         assert "CROWD_N" in files["sources/crowd_config.h"]
+        config = files["sources/config.h"].replace(info.identifier, "ID")
+        configs[n] = re.sub(r"[0-9]+", "#", re.sub(r"MODEL_GUID .*", "", config))
     assert texts[16] == texts[10000]
+    assert configs[16] == configs[10000]
 
 
 def test_fmu_me_and_cosim_follow_the_crowd_law(tmp_path):

@@ -35,7 +35,7 @@ from gplc_sym.laws import law_of
 from gplc_sym.results import Run, read_run
 from gplc_sym.run import samples_for
 from gplc_sym.formulations import NORM_BASED
-from gplc_sym.scenario import load_scenario
+from gplc_sym.scenario import load_scenario, scenario_from_dict
 from gplc_sym.record import Samples
 from gplc_sym.simulate import SimulationError
 
@@ -346,6 +346,46 @@ def test_closed_loop_fmu_refuses_bad_values(closed_cs, capsys, name, value, mess
     fmu.reset()
     _fails(lambda: fmu.setReal([vr[name]], [value]), capsys, f"{name} (vr {vr[name]})", message)
     _fails(lambda: fmu.getReal([vr["agent[0].x"]]), capsys, "called in state error")
+
+
+def test_every_variable_keeps_its_name_and_default_in_the_c_tables(tmp_path, capsys):
+    """config.h spells names, defaults and the positive parameters as runs (model.h), so that its
+    size does not follow N: the C must still name every value reference as modelDescription.xml
+    does, start every parameter at its description's start value and refuse exactly the
+    positive ones (ModelInfo.positive) at 0. A
+    crowd of 12 with three-knot leaders (names with two numbers, strides of 3) and obstacles."""
+    agents = [{"position": [3.0 * i, 0.0], "velocity": [0.0, 0.0], "mass": 10.0 + i % 3,
+               "leader": [[0.0, 3.0 * i, 0.0], [1.0, 3.0 * i, 2.0], [2.5, 3.0 * i, 1.0 + i]]} for i in range(12)]
+    data = {"name": "names", "formulation": "norm-decentralized", "duration": 1.0, "step": 0.05,
+            "agents": agents, "obstacles": [{"kind": "circle", "center": [5.0, 9.0], "radius": 1.0},
+                                            {"kind": "circle", "center": [-5.0, 9.0], "radius": 2.0}],
+            "parameters": {"buffer": 0.9, "omega": 4.0, "zeta": 1.0, "engine": "crowd",
+                           "deadlock_resolution": "right-hand"}}
+    law = law_of(scenario_from_dict(data, "test"))
+    fmu, vr = _instance(products.cached_fmu(law, "cs"), tmp_path)
+    description = fmpy.read_model_description(str(tmp_path))
+    variables = {v.name: v for v in description.modelVariables}
+    assert len(variables) > 400 and "agent[11].path[2].y" in variables and "obstacle[1].half_x" in variables
+    parameters = [n for n, v in variables.items() if v.causality == "parameter"]
+    fmu.reset()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    assert fmu.getReal([vr[n] for n in parameters]) == [float(variables[n].start) for n in parameters]
+    states = [f"agent[{a}].{c}" for a in range(12) for c in ("x", "y", "vx", "vy")]
+    assert fmu.getReal([vr[n] for n in states]) == [float(variables[f"{n}0"].start) for n in states]
+    for name, v in variables.items():
+        fmu.reset()
+        _fails(lambda: fmu.setReal([v.valueReference], [math.nan]), capsys, f" {name} (vr {v.valueReference}) ")
+    info, _ = products.model_for(law, "cs")
+    positive = {info.parameters[i].name for i in info.positive} | {"step"}
+    assert {"agent[11].mass", "agent[0].buffer_y", "obstacle[1].half_x", "omega"} <= positive
+    for name in parameters:
+        fmu.reset()
+        if name in positive:
+            _fails(lambda: fmu.setReal([vr[name]], [0.0]), capsys, f"parameter {name} (vr {vr[name]}) = 0 must be > 0")
+        else:
+            fmu.setReal([vr[name]], [0.0])
+    fmu.freeInstance()
 
 
 def test_closed_loop_fmu_reports_an_overflowing_state_and_recovers(closed_cs, capsys):

@@ -1,7 +1,7 @@
 """GPLC's own settings for the circle swap: a grid of them on one swap, side by side.
 
     python experiments/bench/circle_swap_tuning.py [--n 256] [--angle 30 45 75]
-        [--relax-time 0.5 1 2] [--buffer 0.9 1.2] [--out DIR]
+        [--relax-time 0.5 1 2] [--buffer 0.9 1.2] [--range 11.7] [--out DIR]
 
 Why: the benchmark (circle_swap.py) compares methods, each with its own settings; ORCA's come
 from its documentation, GPLC's from this grid. The right-hand rule's angle, the navigation
@@ -30,10 +30,12 @@ from fmpy.fmi1 import FMICallException  # noqa: E402
 from gplc_sym.fmu.simulate import FMUError  # noqa: E402
 
 
-def tune(n: int, angles: list[float], relax_times: list[float], buffers: list[float]) -> list[dict]:
+def tune(n: int, angles: list[float], relax_times: list[float], buffers: list[float],
+         ranges: list[float | None]) -> list[dict]:
     rows = []
-    for angle, relax_time, buffer in itertools.product(angles, relax_times, buffers):
-        parameters = {"right_hand_angle": angle, "relax_time": relax_time, "buffer": buffer}
+    for angle, relax_time, buffer, reach in itertools.product(angles, relax_times, buffers, ranges):
+        parameters = {"right_hand_angle": angle, "relax_time": relax_time, "buffer": buffer,
+                      "right_hand_range": 13.0 * buffer if reach is None else reach}
         try:
             result = simulate_gplc(circle_swap(n), progress=False, parameters=parameters)
         except (FMICallException, FMUError) as exc:  # the state became non-finite: a result too
@@ -46,10 +48,11 @@ def tune(n: int, angles: list[float], relax_times: list[float], buffers: list[fl
 
 
 def table(rows: list[dict]) -> list[str]:
-    lines = ["| right_hand_angle | relax_time | buffer | arrived | body collisions | min d / 2r | core ms / step |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| right_hand_angle | relax_time | buffer | right_hand_range | arrived | body collisions | min d / 2r "
+             "| core ms / step |", "|---|---|---|---|---|---|---|---|"]
     for r in rows:
-        settings = f"| {r['right_hand_angle']:g} | {r['relax_time']:g} | {r['buffer']:g} "
+        settings = (f"| {r['right_hand_angle']:g} | {r['relax_time']:g} | {r['buffer']:g} "
+                    f"| {r['right_hand_range']:g} ")
         if "failed" in r:
             lines.append(settings + f"| failed: {r['failed']} | | | |")
         else:
@@ -64,11 +67,14 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--angle", type=float, nargs="+", default=[30.0, 45.0, 75.0], help="right_hand_angle, degrees")
     ap.add_argument("--relax-time", type=float, nargs="+", default=[0.5, 1.0, 2.0], help="s")
     ap.add_argument("--buffer", type=float, nargs="+", default=[0.9, 1.2], help="m")
+    ap.add_argument("--range", type=float, nargs="+", default=[None],
+                    help="right_hand_range, m (default 13 x the buffer)")
     ap.add_argument("--out", type=Path, default=HERE / "results")
     args = ap.parse_args(argv)
-    rows = tune(args.n, args.angle, args.relax_time, args.buffer)
+    rows = tune(args.n, args.angle, args.relax_time, args.buffer, args.range)
     args.out.mkdir(parents=True, exist_ok=True)
-    fixed = {k: v for k, v in GPLC_PARAMETERS.items() if k not in ("right_hand_angle", "relax_time", "buffer")}
+    fixed = {k: v for k, v in GPLC_PARAMETERS.items() if k not in ("right_hand_angle", "relax_time", "buffer",
+                                                                    "right_hand_range")}
     text = "\n".join([f"Written by `experiments/bench/circle_swap_tuning.py`: the circle swap of N = {args.n}, "
                       f"GPLC fmu-cs, the other parameters {json.dumps(fixed)}.", "", *table(rows), ""])
     (args.out / "circle_swap_tuning.json").write_text(json.dumps(rows, indent=2) + "\n")

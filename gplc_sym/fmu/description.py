@@ -24,7 +24,8 @@ Choices that importers and checkers insist on:
 from __future__ import annotations
 
 import math
-import xml.etree.ElementTree as ET
+import re
+from collections.abc import Iterator
 
 from .contract import STEP_NAME, ModelInfo, Variable, check_info, derivative_name
 
@@ -50,48 +51,59 @@ def model_description(info: ModelInfo, guid: str, *, step: float = 0.005, stop_t
     """
     check_info(info, step)
     check_stop_time(info, stop_time)
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0",
-        "modelName": info.identifier,
-        "guid": guid,
-        "description": info.description,
-        "generationTool": info.generator,
-        "variableNamingConvention": "flat",
-        "numberOfEventIndicators": str(info.n_event_indicators),
-    })
-    root.append(_interface(info))
     units = sorted({v.unit for v in _all_variables(info) if v.unit is not None} | _step_unit(info))
-    if units:
-        definitions = ET.SubElement(root, "UnitDefinitions")
-        for unit in units:
-            ET.SubElement(definitions, "Unit", {"name": unit})
-    categories = ET.SubElement(root, "LogCategories")
-    ET.SubElement(categories, "Category", {"name": "logStatusError", "description": "errors"})
-    root.append(_default_experiment(info, step, stop_time))
-    root.append(_model_variables(info, step))
-    root.append(_model_structure(info))
-    out = ['<?xml version="1.0" encoding="UTF-8"?>\n']
-    _serialize(root, 0, out)
-    return "".join(out) + "\n"
+    lines = [
+        _open(0, "fmiModelDescription", {
+            "fmiVersion": "2.0",
+            "modelName": info.identifier,
+            "guid": guid,
+            "description": info.description,
+            "generationTool": info.generator,
+            "variableNamingConvention": "flat",
+            "numberOfEventIndicators": str(info.n_event_indicators),
+        }),
+        *_interface(info),
+        *(_block(1, "UnitDefinitions", [_leaf(2, "Unit", {"name": unit}) for unit in units]) if units else ()),
+        *_block(1, "LogCategories", [_leaf(2, "Category", {"name": "logStatusError", "description": "errors"})]),
+        _default_experiment(info, step, stop_time),
+        *_block(1, "ModelVariables", _model_variables(info, step)),
+        *_model_structure(info),
+        "</fmiModelDescription>",
+    ]
+    return '<?xml version="1.0" encoding="UTF-8"?>\n' + "\n".join(lines) + "\n"
 
 
 _ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\r": "&#13;", "\n": "&#10;",
                           "\t": "&#09;"})
+_SPECIAL = re.compile('[&<>"\r\n\t]')
+_INDENT = "  "
 
 
-def _serialize(element: ET.Element, depth: int, out: list[str]) -> None:
-    """ElementTree's text of `element` after ET.indent(space="  "), written straight to a list:
-    ET takes 14 s for the 500 000 elements of a 10 000-agent model, this 2 s."""
-    attributes = "".join(f' {key}="{str(value).translate(_ESCAPES)}"' for key, value in element.attrib.items())
-    if not len(element):
-        out.append(f"<{element.tag}{attributes} />")
-        return
-    inner, outer = "\n" + "  " * (depth + 1), "\n" + "  " * depth
-    out.append(f"<{element.tag}{attributes}>")
-    for child in element:
-        out.append(inner)
-        _serialize(child, depth + 1, out)
-    out.append(f"{outer}</{element.tag}>")
+# The file is written as text lines, one element or closing tag each, indented two spaces per
+# level, attributes in the order given: the text of ElementTree after ET.indent(space="  "),
+# without building the tree (ET took 14 s for the 500 000 elements of a 10 000-agent model).
+
+def _escaped(text: str) -> str:
+    return text.translate(_ESCAPES) if _SPECIAL.search(text) else text
+
+
+def _attributes(attributes: dict[str, str]) -> str:
+    return "".join(f' {key}="{_escaped(value)}"' for key, value in attributes.items())
+
+
+def _leaf(depth: int, tag: str, attributes: dict[str, str]) -> str:
+    return f"{_INDENT * depth}<{tag}{_attributes(attributes)} />"
+
+
+def _open(depth: int, tag: str, attributes: dict[str, str]) -> str:
+    return f"{_INDENT * depth}<{tag}{_attributes(attributes)}>"
+
+
+def _block(depth: int, tag: str, children: list[str], attributes: dict[str, str] | None = None) -> list[str]:
+    """An element with children (lines already indented one level deeper); a leaf without."""
+    if not children:
+        return [_leaf(depth, tag, attributes or {})]
+    return [_open(depth, tag, attributes or {}), *children, f"{_INDENT * depth}</{tag}>"]
 
 
 def check_stop_time(info: ModelInfo, stop_time: float | None) -> None:
@@ -100,17 +112,17 @@ def check_stop_time(info: ModelInfo, stop_time: float | None) -> None:
         raise ValueError(f"model {info.identifier!r}: stop_time = {stop_time!r} must be finite and > {START_TIME}")
 
 
-def _default_experiment(info: ModelInfo, step: float, stop_time: float | None) -> ET.Element:
+def _default_experiment(info: ModelInfo, step: float, stop_time: float | None) -> str:
     """startTime always, stopTime when known, stepSize (the RK4 substep) for kind "cs"."""
     attributes = {"startTime": _real(START_TIME)}
     if stop_time is not None:
         attributes["stopTime"] = _real(stop_time)
     if info.kind == "cs":
         attributes["stepSize"] = _real(step)
-    return ET.Element("DefaultExperiment", attributes)
+    return _leaf(1, "DefaultExperiment", attributes)
 
 
-def _interface(info: ModelInfo) -> ET.Element:
+def _interface(info: ModelInfo) -> list[str]:
     """The ModelExchange or CoSimulation element, with the source files to rebuild it."""
     common = {
         "modelIdentifier": info.identifier,
@@ -119,18 +131,16 @@ def _interface(info: ModelInfo) -> ET.Element:
         "providesDirectionalDerivative": "false",
     }
     if info.kind == "me":
-        element = ET.Element("ModelExchange", common)
+        tag, attributes = "ModelExchange", common
     else:
-        element = ET.Element("CoSimulation", {
+        tag, attributes = "CoSimulation", {
             **common,
             "canHandleVariableCommunicationStepSize": "true",
             "canInterpolateInputs": "false",
             "maxOutputDerivativeOrder": "0",
-        })
-    files = ET.SubElement(element, "SourceFiles")
-    for name in (*source_files(info), f"{info.identifier}.c"):
-        ET.SubElement(files, "File", {"name": name})
-    return element
+        }
+    files = [_leaf(3, "File", {"name": name}) for name in (*source_files(info), f"{info.identifier}.c")]
+    return _block(1, tag, _block(2, "SourceFiles", files), attributes)
 
 
 def _all_variables(info: ModelInfo) -> tuple[Variable, ...]:
@@ -146,39 +156,38 @@ def _real(value: float) -> str:
     return repr(float(value))
 
 
-def _model_variables(info: ModelInfo, step: float) -> ET.Element:
-    element = ET.Element("ModelVariables")
-    vr = 0
+def _model_variables(info: ModelInfo, step: float) -> list[str]:
+    """Every ScalarVariable, three lines each, in value-reference order (written line by line:
+    a 10 000-agent model has 260 000 of them)."""
+    lines: list[str] = []
+    close = f"{_INDENT * 2}</ScalarVariable>"
 
-    def add(variable: Variable, attributes: dict[str, str], real: dict[str, str]) -> None:
-        nonlocal vr
-        described = {"description": variable.description} if variable.description else {}
-        scalar = ET.SubElement(element, "ScalarVariable", {
-            "name": variable.name, "valueReference": str(vr), **described, **attributes,
-        })
-        if variable.unit is not None:
-            real = {**real, "unit": variable.unit}
-        ET.SubElement(scalar, "Real", real)
-        vr += 1
+    def add(variable: Variable, attributes: str, real: str) -> None:
+        described = f' description="{_escaped(variable.description)}"' if variable.description else ""
+        unit = f' unit="{_escaped(variable.unit)}"' if variable.unit is not None else ""
+        lines.append(f'{_INDENT * 2}<ScalarVariable name="{_escaped(variable.name)}" '
+                     f'valueReference="{len(lines) // 3}"{described}{attributes}>')
+        lines.append(f"{_INDENT * 3}<Real{real}{unit} />")
+        lines.append(close)
 
-    parameter = {"causality": "parameter", "variability": "fixed", "initial": "exact"}
-    output = {"causality": "output", "variability": "continuous", "initial": "calculated"}
-    local = {"causality": "local", "variability": "continuous", "initial": "calculated"}
+    parameter = _attributes({"causality": "parameter", "variability": "fixed", "initial": "exact"})
+    output = _attributes({"causality": "output", "variability": "continuous", "initial": "calculated"})
+    local = _attributes({"causality": "local", "variability": "continuous", "initial": "calculated"})
     for p in info.parameters:
-        add(p, parameter, {"start": _real(p.start)})
+        add(p, parameter, f' start="{_real(p.start)}"')
     if info.kind == "cs":
         add(Variable(STEP_NAME, "fixed RK4 substep of the FMU's integration", "s", step),
-            parameter, {"start": _real(step)})
+            parameter, f' start="{_real(step)}"')
     for x in info.states:
-        add(x, output, {})
+        add(x, output, "")
     for x, index in zip(info.states, _indices(info)["states"]):
-        add(Variable(derivative_name(x), f"time derivative of {x.name}"), local,
-            {"derivative": str(index)})
+        add(Variable(derivative_name(x), f"time derivative of {x.name}"), local, f' derivative="{index}"')
+    inputs = _attributes({"causality": "input", "variability": "continuous"})
     for u in info.inputs:
-        add(u, {"causality": "input", "variability": "continuous"}, {"start": _real(u.start)})
+        add(u, inputs, f' start="{_real(u.start)}"')
     for y in info.outputs:
-        add(y, output, {})
-    return element
+        add(y, output, "")
+    return lines
 
 
 def _indices(info: ModelInfo) -> dict[str, list[int]]:
@@ -193,20 +202,20 @@ def _indices(info: ModelInfo) -> dict[str, list[int]]:
     return indices
 
 
-def _model_structure(info: ModelInfo) -> ET.Element:
+def _model_structure(info: ModelInfo) -> list[str]:
     """Outputs (the states among them), Derivatives and InitialUnknowns, each in ascending
     index order. No dependencies given = depends on all knowns, except for a state output:
     it is its own known, so it depends on itself alone, and an importer that connects it to
     another FMU's input sees no direct feedthrough (no false algebraic loop)."""
     indices = _indices(info)
     states, derivatives, outputs = indices["states"], indices["derivatives"], indices["outputs"]
-    element = ET.Element("ModelStructure")
     state_set = set(states)
+    groups = []
     for tag, unknowns in (("Outputs", states + outputs), ("Derivatives", derivatives),
                           ("InitialUnknowns", sorted(states + derivatives + outputs))):
         if unknowns:
-            group = ET.SubElement(element, tag)
-            for index in unknowns:
-                itself = {"dependencies": str(index)} if tag == "Outputs" and index in state_set else {}
-                ET.SubElement(group, "Unknown", {"index": str(index), **itself})
-    return element
+            own = tag == "Outputs"
+            groups += _block(2, tag, [
+                f'{_INDENT * 3}<Unknown index="{index}" dependencies="{index}" />' if own and index in state_set
+                else f'{_INDENT * 3}<Unknown index="{index}" />' for index in unknowns])
+    return _block(1, "ModelStructure", groups)

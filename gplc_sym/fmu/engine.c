@@ -116,6 +116,7 @@ struct Engine {
     casadi_int *iw;
     casadi_real *w;
     int mem;
+    char vname[ENGINE_MESSAGE_LEN]; /* the name variable_name spelled last */
 };
 
 /* ---------------------------------------------------------------- messages and states */
@@ -233,9 +234,21 @@ static EngineStatus refs_ok(Engine *c, const EngineRef vr[], size_t nvr, const v
 
 /* ---------------------------------------------------------------- values */
 
+#define RUNS(table) (sizeof(table) / sizeof((table)[0]))
+
+/* Is i a term of the integer run (model.h)? */
+static int in_run(const ModelIntRun *run, long i)
+{
+    const long offset = i - run->first;
+    if (run->step == 0) {
+        return run->count > 0 && offset == 0;
+    }
+    return offset % run->step == 0 && offset / run->step >= 0 && offset / run->step < run->count;
+}
+
 static int must_be_positive(long vr)
 {
-    int i;
+    size_t r;
     if (MODEL_HAS_STEP && vr == VR_STEP) {
         return 1;
     }
@@ -244,27 +257,57 @@ static int must_be_positive(long vr)
         return 1;
     }
 #endif
-    for (i = 0; i < MODEL_NPOSITIVE; ++i) {
-        if (vr == VR_P + model_positive[i]) {
+    for (r = 0; r < RUNS(model_positive); ++r) {
+        if (in_run(&model_positive[r], vr - VR_P)) {
             return 1;
         }
     }
     return 0;
 }
 
+/* The name of value reference vr, spelled from its run of model_variable_name (model.h) into
+   c->vname, which holds it until the next call. */
+static const char *variable_name(Engine *c, long vr)
+{
+    const size_t size = sizeof c->vname;
+    size_t r, n = 0;
+    for (r = 0; r < RUNS(model_variable_name); ++r) {
+        const ModelNameRun *run = &model_variable_name[r];
+        const long offset = vr - run->first_vr;
+        if (offset >= 0 && offset % run->vr_step == 0 && offset / run->vr_step < run->count) {
+            const long j = offset / run->vr_step;
+            const char *s;
+            int k = 0;
+            for (s = run->pattern; *s != '\0' && n + 1 < size; ++s) {
+                if (*s == '\001' && k < run->fields) {
+                    const int w = snprintf(c->vname + n, size - n, "%ld", run->first[k] + j * run->step[k]);
+                    k++;
+                    n = w < 0 ? n : (size_t)w < size - n ? n + (size_t)w : size - 1;
+                } else {
+                    c->vname[n++] = *s;
+                }
+            }
+            c->vname[n] = '\0';
+            return c->vname;
+        }
+    }
+    snprintf(c->vname, size, "variable %ld", vr);
+    return c->vname;
+}
+
 /* Refuse a value that would make the model meaningless, naming the variable. */
 static EngineStatus check_value(Engine *c, long vr, double value)
 {
     if (!isfinite(value)) {
-        return fail(c, "%s (vr %ld) = %.17g is not finite", model_variable_name[vr], vr, value);
+        return fail(c, "%s (vr %ld) = %.17g is not finite", variable_name(c, vr), vr, value);
     }
     if (must_be_positive(vr) && !(value > 0.0)) {
-        return fail(c, "parameter %s (vr %ld) = %.17g must be > 0", model_variable_name[vr], vr, value);
+        return fail(c, "parameter %s (vr %ld) = %.17g must be > 0", variable_name(c, vr), vr, value);
     }
 #if MODEL_NW > 0
     if (vr == VR_P + MODEL_NOISE_SEED && !(value >= 0.0 && value == floor(value) && value < SEED_LIMIT)) {
         return fail(c, "parameter %s (vr %ld) = %.17g is the noise seed: it must be an integer in [0, 2^53)",
-                    model_variable_name[vr], vr, value);
+                    variable_name(c, vr), vr, value);
     }
 #endif
     return ENGINE_OK;
@@ -279,36 +322,47 @@ static EngineStatus check_settable(Engine *c, long vr)
             return ENGINE_OK;
         }
         return fail(c, "parameter %s (vr %ld) has variability fixed: it cannot be set in state %s",
-                    model_variable_name[vr], vr, state_name(c->state));
+                    variable_name(c, vr), vr, state_name(c->state));
     }
     if (vr >= VR_U && vr < VR_Y) {
         return ENGINE_OK;
     }
-    return fail(c, "%s (vr %ld) is calculated by the FMU and cannot be set", model_variable_name[vr], vr);
+    return fail(c, "%s (vr %ld) is calculated by the FMU and cannot be set", variable_name(c, vr), vr);
 }
 
 /* States start from parameters (model.h). */
 static void apply_state_start(Engine *c)
 {
-    int i;
-    for (i = 0; i < MODEL_NX; ++i) {
-        c->x[i] = model_state_start[i] >= 0 ? c->p[model_state_start[i]] : 0.0;
+    size_t r;
+    long i = 0, j;
+    for (r = 0; r < RUNS(model_state_start); ++r) {
+        const ModelIntRun *run = &model_state_start[r];
+        for (j = 0; j < run->count; ++j, ++i) {
+            const long k = run->first + j * run->step;
+            c->x[i] = k >= 0 ? c->p[k] : 0.0;
+        }
+    }
+}
+
+static void fill_runs(double *out, const ModelRealRun *runs, size_t n_runs)
+{
+    size_t r;
+    long j;
+    for (r = 0; r < n_runs; ++r) {
+        for (j = 0; j < runs[r].count; ++j) {
+            *out++ = runs[r].value;
+        }
     }
 }
 
 static void set_defaults(Engine *c)
 {
-    int i;
-    for (i = 0; i < MODEL_NP; ++i) {
-        c->p[i] = model_parameter_default[i];
-    }
+    fill_runs(c->p, model_parameter_default, RUNS(model_parameter_default));
 #if MODEL_HAS_STEP
     c->v[VR_STEP] = MODEL_STEP_DEFAULT;
 #endif
     apply_state_start(c);
-    for (i = 0; i < MODEL_NU; ++i) {
-        c->u[i] = model_input_start[i];
-    }
+    fill_runs(c->u, model_input_start, RUNS(model_input_start));
     c->time = 0.0;
     c->dirty = 1;
     c->unsettled = 0;
@@ -425,7 +479,7 @@ static EngineStatus check_finite(Engine *c, double t, const double *values, int 
         if (!isfinite(values[i])) {
             if (first_vr >= 0) {
                 return fail(c, "non-finite result at t=%.17g: %s = %.17g", t,
-                            model_variable_name[first_vr + i], values[i]);
+                            variable_name(c, first_vr + i), values[i]);
             }
             return fail(c, "non-finite result at t=%.17g: %s %d = %.17g", t, what, i, values[i]);
         }

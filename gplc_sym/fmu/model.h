@@ -23,7 +23,6 @@
  *   MODEL_KIND              MODEL_KIND_CS, MODEL_KIND_ME or MODEL_KIND_CONTROLLER
  *   MODEL_NP, MODEL_NX, MODEL_NU, MODEL_NY, MODEL_NZ, MODEL_NM
  *                           the sizes above (integer literals)
- *   MODEL_NPOSITIVE         how many parameters must be > 0
  *   MODEL_STEP_DEFAULT      (MODEL_KIND_CS only) the default RK4 substep, s
  *   MODEL_NW                how many standard-normal draws the model takes per integration
  *                           step (0: no noise, no input w)
@@ -36,14 +35,20 @@
  *                           by the CasADi header that config.h includes
  *   MODEL_FAILURE           optional: const char *(int status), what a non-zero status of
  *                           MODEL_EVAL means (a driver's, e.g. the crowd engine's capacities)
- *   and these tables (C99 has no empty arrays: MODEL_LEN(n) gives an empty table one unused
- *   element):
- *   model_parameter_default[MODEL_LEN(MODEL_NP)]   default parameter values
- *   model_positive[MODEL_LEN(MODEL_NPOSITIVE)]     indices of the parameters that must be > 0
- *   model_state_start[MODEL_LEN(MODEL_NX)]         per state: index of the parameter holding its
- *                                                  initial value, or -1 for 0.0
- *   model_input_start[MODEL_LEN(MODEL_NU)]         start values of the inputs
- *   model_variable_name[MODEL_NVR]                 variable names by value reference, for messages
+ *   and these tables, run-length encoded so that their size follows the model's structure, not
+ *   its number of agents (the names of 10 000 agents' variables are a few dozen runs); a table
+ *   with nothing to say holds one run of count 0 (C99 has no empty arrays):
+ *   ModelRealRun model_parameter_default[]   default parameter values, in order: each run is
+ *                                            `count` times `value`
+ *   ModelIntRun model_positive[]             indices of the parameters that must be > 0
+ *   ModelIntRun model_state_start[]          per state: index of the parameter holding its
+ *                                            initial value, or -1 for 0.0
+ *   ModelRealRun model_input_start[]         start values of the inputs
+ *   ModelNameRun model_variable_name[]       variable names by value reference, for messages
+ *   An integer run is the arithmetic progression first, first + step, ... of `count` terms.
+ *   A name run gives the names of the value references first_vr + j vr_step (j < count):
+ *   its pattern with the k-th '\001' replaced by the decimal first[k] + j step[k] (k < fields;
+ *   a '\001' beyond `fields` stays as it is).
  *
  * Kinds:
  *   MODEL_KIND_CS          Co-Simulation; the FMU integrates x with classical RK4 and a fixed
@@ -71,8 +76,8 @@
  * a continuous state with causality output) so that importers record and connect them; they
  * still cannot be set with fmi2SetReal, only in Model Exchange with fmi2SetContinuousStates.
  *
- * States start from parameters: at the end of initialization x[i] = p[model_state_start[i]]
- * (0.0 where the entry is -1); until then reading a state gives that value too.
+ * States start from parameters: at the end of initialization x[i] = p[s_i], s_i the i-th term
+ * of model_state_start (0.0 where it is -1); until then reading a state gives that value too.
  *
  * Latched relations (NM > 0, MODEL_KIND_ME only), Modelica's semantics for a discontinuous
  * right-hand side. A relation is a 0.0/1.0 value (dp_y <= 0, |dp_x| < r, ...) that selects
@@ -139,7 +144,23 @@
 #define MODEL_KIND_ME 2
 #define MODEL_KIND_CONTROLLER 3
 
-#define MODEL_LEN(n) ((n) > 0 ? (n) : 1)
+#define MODEL_NAME_FIELDS 3
+
+typedef struct {
+    double value;
+    long count;
+} ModelRealRun;
+
+typedef struct {
+    long first, step, count;
+} ModelIntRun;
+
+typedef struct {
+    const char *pattern;
+    long first_vr, vr_step, count;
+    int fields;
+    long first[MODEL_NAME_FIELDS], step[MODEL_NAME_FIELDS];
+} ModelNameRun;
 
 /* The most RK4 substeps one Co-Simulation communication step may take (10^6: 5000 s at the
    default 0.005 s substep, four million model evaluations, seconds for the paper's laws). */

@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shlex
 import shutil
 import subprocess
@@ -24,6 +25,7 @@ from pathlib import Path
 
 import casadi as ca
 import fmpy
+import numpy as np
 
 from ..codegen import generate_bundle
 from .contract import ModelInfo, check_function, check_info, densified, model_name, variable_names
@@ -37,6 +39,7 @@ DRIVER_HEADERS = {"": (), "crowd": ("crowd.h", "neighbours.h", "groups.h")}
 PLATFORM = "linux64"
 KIND_MACRO = {"cs": "MODEL_KIND_CS", "me": "MODEL_KIND_ME", "controller": "MODEL_KIND_CONTROLLER"}
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+NAME_FIELDS = 3  # model.h's MODEL_NAME_FIELDS
 
 # -std=c99: the C the product promises. -O2 -fPIC -shared: a loadable, optimized library.
 # -fvisibility=hidden: only what fmi2Functions.h marks FMI2_Export (the fmi2* API) is exported,
@@ -151,14 +154,86 @@ def _guid(info: ModelInfo, step: float, stop_time: float | None, sources: dict[s
 
 
 def _c_string(text: str) -> str:
-    """A C string literal; '?' escaped so that no trigraph can form under -std=c99."""
-    escaped = text.replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?")
+    """A C string literal; '?' escaped so that no trigraph can form under -std=c99, \\001 (a
+    name run's field, model.h) as an octal escape of three digits."""
+    escaped = text.replace("\\", "\\\\").replace('"', '\\"').replace("?", "\\?").replace("\001", "\\001")
     return f'"{escaped}"'
 
 
-def _c_table(declaration: str, values: Sequence[str], empty: str) -> str:
-    """`declaration = {values};`, with one placeholder when empty (C99 has no empty arrays)."""
-    return f"{declaration} = {{{', '.join(values) if values else empty}}};\n"
+_EMPTY_RUN = {"ModelRealRun": "{0.0, 0}", "ModelIntRun": "{0, 1, 0}", "ModelNameRun": '{"", 0, 1, 0, 0, {0}, {0}}'}
+
+
+def _c_runs(declaration: str, runs: list[str]) -> str:
+    """`static const <declaration>[] = {runs};`, one line per run; a run of count 0 when empty
+    (C99 has no empty arrays; model.h)."""
+    body = ",\n    ".join(runs) if runs else _EMPTY_RUN[declaration.split()[0]]
+    return f"static const {declaration}[] = {{\n    {body}\n}};\n"
+
+
+def _real_runs(values: Sequence[float]) -> list[str]:
+    """{value, count} of each stretch of equal values (equal as written: 0.0 and -0.0 differ)."""
+    runs: list[list] = []
+    for text in (repr(float(v)) for v in values):
+        if runs and runs[-1][0] == text:
+            runs[-1][1] += 1
+        else:
+            runs.append([text, 1])
+    return [f"{{{text}, {count}}}" for text, count in runs]
+
+
+def _progressions(points: np.ndarray) -> list[tuple[list[int], list[int], int]]:
+    """Cut rows of integers (points, one per row) into arithmetic progressions, greedily from
+    the front: (first, step, count) each, a lone point with step 0. O(n + runs log n): a run
+    ends at the first change of the difference between rows."""
+    if len(points) == 0:
+        return []
+    points = np.asarray(points, dtype=np.int64).reshape(len(points), -1)
+    diff = np.diff(points, axis=0)
+    changes = np.flatnonzero((diff[1:] != diff[:-1]).any(axis=1)) + 1  # diff[m] != diff[m - 1]
+    runs, i, n = [], 0, len(points)
+    while i < n:
+        if i == n - 1:
+            runs.append((points[i].tolist(), [0] * points.shape[1], 1))
+            break
+        k = int(np.searchsorted(changes, i + 1))
+        end = int(changes[k]) if k < len(changes) else n - 1  # the run's last point
+        runs.append((points[i].tolist(), diff[i].tolist(), end - i + 1))
+        i = end + 1
+    return runs
+
+
+def _int_runs(values: Sequence[int]) -> list[str]:
+    return [f"{{{first[0]}, {step[0]}, {count}}}" for first, step, count in _progressions(np.array(values))]
+
+
+_NUMBER = re.compile(r"[0-9]+")
+_FIELD = re.compile(r"0|[1-9][0-9]{0,8}")
+"""A number in a variable's name that its name run may count (no leading zero, < 10^9)."""
+
+
+def _name_runs(names: Sequence[str]) -> list[str]:
+    """model_variable_name (model.h): the names grouped by their pattern (each counted number
+    replaced by \\001, the first NAME_FIELDS of them), each group cut into runs along which the
+    value reference and every number advance in steps."""
+    groups: dict[str, list[list[int]]] = {}
+    for vr, name in enumerate(names):
+        numbers = _NUMBER.findall(name)
+        if len(numbers) <= NAME_FIELDS and all(_FIELD.fullmatch(n) for n in numbers):
+            pattern = _NUMBER.sub("\001", name)
+        else:  # numbers beyond the fields, or with a leading zero, stay as written
+            pieces, numbers = _NUMBER.split(name), []
+            for k, number in enumerate(_NUMBER.findall(name)):
+                field = len(numbers) < NAME_FIELDS and _FIELD.fullmatch(number)
+                numbers += [number] if field else []
+                pieces[k] += "\001" if field else number
+            pattern = "".join(pieces)
+        groups.setdefault(pattern, []).append([vr, *map(int, numbers)])
+    runs = []
+    for pattern, points in groups.items():
+        for (first_vr, *first), (vr_step, *step), count in _progressions(np.array(points)):
+            runs.append((first_vr, f"{{{_c_string(pattern)}, {first_vr}, {max(vr_step, 1)}, {count}, {len(first)}, "
+                                   f"{{{', '.join(map(str, first or [0]))}}}, {{{', '.join(map(str, step or [0]))}}}}}"))
+    return [text for _, text in sorted(runs)]
 
 
 def _config_h(info: ModelInfo, guid: str, step: float) -> str:
@@ -174,7 +249,6 @@ def _config_h(info: ModelInfo, guid: str, step: float) -> str:
         "MODEL_NY": str(len(info.outputs)),
         "MODEL_NZ": str(info.n_event_indicators),
         "MODEL_NM": str(info.n_relations),
-        "MODEL_NPOSITIVE": str(len(info.positive)),
         "MODEL_NW": str(info.n_noise),
         "MODEL_NOISE_SEED": str(info.noise_seed if info.n_noise > 0 else -1),
         "MODEL_NOISE_STEP": str(info.noise_step if info.n_noise > 0 else -1),
@@ -192,16 +266,11 @@ def _config_h(info: ModelInfo, guid: str, step: float) -> str:
         + (f'#include "{info.driver}.h"\n' if info.driver else "") + "\n"
         + "".join(f"#define {name} {value}\n" for name, value in macros.items())
         + "\n"
-        + _c_table("static const double model_parameter_default[MODEL_LEN(MODEL_NP)]",
-                   [repr(float(p.start)) for p in info.parameters], "0.0")
-        + _c_table("static const int model_positive[MODEL_LEN(MODEL_NPOSITIVE)]",
-                   [str(i) for i in info.positive], "-1")
-        + _c_table("static const int model_state_start[MODEL_LEN(MODEL_NX)]",
-                   [str(i) for i in info.state_start], "-1")
-        + _c_table("static const double model_input_start[MODEL_LEN(MODEL_NU)]",
-                   [repr(float(u.start)) for u in info.inputs], "0.0")
-        + _c_table("static const char *const model_variable_name[MODEL_LEN(MODEL_NVR)]",
-                   [_c_string(n) for n in variable_names(info)], "NULL")
+        + _c_runs("ModelRealRun model_parameter_default", _real_runs([p.start for p in info.parameters]))
+        + _c_runs("ModelIntRun model_positive", _int_runs(info.positive))
+        + _c_runs("ModelIntRun model_state_start", _int_runs(info.state_start))
+        + _c_runs("ModelRealRun model_input_start", _real_runs([u.start for u in info.inputs]))
+        + _c_runs("ModelNameRun model_variable_name", _name_runs(variable_names(info)))
         + "\n#endif\n"
     )
 

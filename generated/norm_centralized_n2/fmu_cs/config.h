@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{fcdb61cd-7f09-5e21-8329-8f6e65c38db2}"
+#define MODEL_GUID "{bfe87d21-59da-5e4a-b5c9-2ff2d66a7c5f}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
@@ -14,7 +14,6 @@
 #define MODEL_NY 14
 #define MODEL_NZ 0
 #define MODEL_NM 0
-#define MODEL_NPOSITIVE 8
 #define MODEL_NW 0
 #define MODEL_NOISE_SEED -1
 #define MODEL_NOISE_STEP -1
@@ -26,10 +25,54 @@
 #define MODEL_INCREF gplc_norm_centralized_n2_cs_model_incref
 #define MODEL_DECREF gplc_norm_centralized_n2_cs_model_decref
 
-static const double model_parameter_default[MODEL_LEN(MODEL_NP)] = {10.0, 10.0, 6.0, 6.0, 6.0, 6.0, 2.0, 0.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0};
-static const int model_positive[MODEL_LEN(MODEL_NPOSITIVE)] = {0, 1, 2, 3, 4, 5, 6, 7};
-static const int model_state_start[MODEL_LEN(MODEL_NX)] = {8, 9, 10, 11, 12, 13, 14, 15, -1};
-static const double model_input_start[MODEL_LEN(MODEL_NU)] = {0.0};
-static const char *const model_variable_name[MODEL_LEN(MODEL_NVR)] = {"agent[0].mass", "agent[1].mass", "agent[0].buffer_x", "agent[0].buffer_y", "agent[1].buffer_x", "agent[1].buffer_y", "omega", "zeta", "agent[0].x0", "agent[0].y0", "agent[1].x0", "agent[1].y0", "agent[0].vx0", "agent[0].vy0", "agent[1].vx0", "agent[1].vy0", "step", "agent[0].x", "agent[0].y", "agent[1].x", "agent[1].y", "agent[0].vx", "agent[0].vy", "agent[1].vx", "agent[1].vy", "energy", "der(agent[0].x)", "der(agent[0].y)", "der(agent[1].x)", "der(agent[1].y)", "der(agent[0].vx)", "der(agent[0].vy)", "der(agent[1].vx)", "der(agent[1].vy)", "der(energy)", "agent[0].fx", "agent[0].fy", "agent[1].fx", "agent[1].fy", "agent[0].fx_applied", "agent[0].fy_applied", "agent[1].fx_applied", "agent[1].fy_applied", "active_count", "regularized", "dropped_count", "constraint[0].lambda", "constraint[0].value", "constraint[0].active"};
+static const ModelRealRun model_parameter_default[] = {
+    {10.0, 2},
+    {6.0, 4},
+    {2.0, 1},
+    {0.5, 1},
+    {0.0, 8}
+};
+static const ModelIntRun model_positive[] = {
+    {0, 1, 8}
+};
+static const ModelIntRun model_state_start[] = {
+    {8, 1, 8},
+    {-1, 0, 1}
+};
+static const ModelRealRun model_input_start[] = {
+    {0.0, 0}
+};
+static const ModelNameRun model_variable_name[] = {
+    {"agent[\001].mass", 0, 1, 2, 1, {0}, {1}},
+    {"agent[\001].buffer_x", 2, 2, 2, 1, {0}, {1}},
+    {"agent[\001].buffer_y", 3, 2, 2, 1, {0}, {1}},
+    {"omega", 6, 1, 1, 0, {0}, {0}},
+    {"zeta", 7, 1, 1, 0, {0}, {0}},
+    {"agent[\001].x\001", 8, 2, 2, 2, {0, 0}, {1, 0}},
+    {"agent[\001].y\001", 9, 2, 2, 2, {0, 0}, {1, 0}},
+    {"agent[\001].vx\001", 12, 2, 2, 2, {0, 0}, {1, 0}},
+    {"agent[\001].vy\001", 13, 2, 2, 2, {0, 0}, {1, 0}},
+    {"step", 16, 1, 1, 0, {0}, {0}},
+    {"agent[\001].x", 17, 2, 2, 1, {0}, {1}},
+    {"agent[\001].y", 18, 2, 2, 1, {0}, {1}},
+    {"agent[\001].vx", 21, 2, 2, 1, {0}, {1}},
+    {"agent[\001].vy", 22, 2, 2, 1, {0}, {1}},
+    {"energy", 25, 1, 1, 0, {0}, {0}},
+    {"der(agent[\001].x)", 26, 2, 2, 1, {0}, {1}},
+    {"der(agent[\001].y)", 27, 2, 2, 1, {0}, {1}},
+    {"der(agent[\001].vx)", 30, 2, 2, 1, {0}, {1}},
+    {"der(agent[\001].vy)", 31, 2, 2, 1, {0}, {1}},
+    {"der(energy)", 34, 1, 1, 0, {0}, {0}},
+    {"agent[\001].fx", 35, 2, 2, 1, {0}, {1}},
+    {"agent[\001].fy", 36, 2, 2, 1, {0}, {1}},
+    {"agent[\001].fx_applied", 39, 2, 2, 1, {0}, {1}},
+    {"agent[\001].fy_applied", 40, 2, 2, 1, {0}, {1}},
+    {"active_count", 43, 1, 1, 0, {0}, {0}},
+    {"regularized", 44, 1, 1, 0, {0}, {0}},
+    {"dropped_count", 45, 1, 1, 0, {0}, {0}},
+    {"constraint[\001].lambda", 46, 1, 1, 1, {0}, {0}},
+    {"constraint[\001].value", 47, 1, 1, 1, {0}, {0}},
+    {"constraint[\001].active", 48, 1, 1, 1, {0}, {0}}
+};
 
 #endif
