@@ -43,9 +43,9 @@ C_FLAGS = ("-std=c99", "-O2", "-fPIC", "-shared", "-ffp-contract=off",
 
 # The constants of neighbours.c / neighbours.h.
 SAFE = 1.0 + 2.0 ** -16
-MARGIN = 2.0 ** -20
+MARGIN = 2.0 ** -9
 SHRINK = 1.0 - 2.0 ** -40
-AXIS_CELLS = 2.0 ** -26
+AXIS_CELLS = 2.0 ** -40
 MIN_SIZE = 1e-250
 MAX_SIZE = 1e300
 OCCUPANCY = 2
@@ -132,7 +132,7 @@ def brute_force(positions, half_sizes, max_neighbours: int, sensing_radius: floa
 
 
 def _set_size(h: float, span: float) -> float:
-    """neighbours.c's gplc_nb_set_size: h within [span 2^-26, MAX_SIZE] and >= MIN_SIZE."""
+    """neighbours.c's gplc_nb_set_size: h within [span 2^-40, MAX_SIZE] and >= MIN_SIZE."""
     return min(max(h, span * AXIS_CELLS, MIN_SIZE), MAX_SIZE)
 
 
@@ -170,7 +170,7 @@ def _auto_size(p: np.ndarray, r: np.ndarray, overlap: str, k: int, s: float) -> 
         if not g < cap:
             break
         _, _, cx, cy = _cells(p, g)
-        cells = len(np.unique(cx * (int(cy.max()) + 1) + cy))
+        cells = len(np.unique(_Ranks(cx, cy).key(cx, cy)))
         if cells <= 1 or n * SLOTS_PER_AGENT >= target * cells:
             break
         h = min(2.0 * g, cap)
@@ -195,6 +195,25 @@ def _gap(t: np.ndarray, c: np.ndarray, R: int, cells: int, h: float) -> np.ndarr
     return np.where(gap == np.inf, np.inf, bound)
 
 
+class _Ranks:
+    """Cells (cx, cy), up to 2^40 per axis, keyed by the ranks of their column and row among the
+    occupied ones: a key below n^2 that sorts as (cx, cy) does, where cx * gy + cy would
+    overflow int64."""
+
+    def __init__(self, cx: np.ndarray, cy: np.ndarray):
+        self.ux, self.uy = np.unique(cx), np.unique(cy)
+
+    def key(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """The key of cells whose column and row are occupied (see `occupied`)."""
+        return np.searchsorted(self.ux, x) * len(self.uy) + np.searchsorted(self.uy, y)
+
+    def occupied(self, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+        """Cells whose column and row hold some agent (only they can hold one)."""
+        rx = np.minimum(np.searchsorted(self.ux, x), len(self.ux) - 1)
+        ry = np.minimum(np.searchsorted(self.uy, y), len(self.uy) - 1)
+        return (self.ux[rx] == x) & (self.uy[ry] == y)
+
+
 def _ring(R: int) -> tuple[np.ndarray, np.ndarray]:
     """The cell offsets at Chebyshev distance R."""
     if R == 0:
@@ -215,7 +234,8 @@ class _Search:
         self.h = h
         self.tx, self.ty, self.cx, self.cy = _cells(p, h)
         self.gx, self.gy = int(self.cx.max()) + 1, int(self.cy.max()) + 1
-        key = self.cx * self.gy + self.cy
+        self.ranks = _Ranks(self.cx, self.cy)
+        key = self.ranks.key(self.cx, self.cy)
         self.order = np.argsort(key, kind="stable")
         self.sorted_key = key[self.order]
         self.index = np.full((n, k), -1, np.int64)
@@ -292,8 +312,8 @@ class _Search:
             a = np.repeat(chunk, m)
             x = self.cx[a] + np.tile(ox, len(chunk))
             y = self.cy[a] + np.tile(oy, len(chunk))
-            inside = (x >= 0) & (x < self.gx) & (y >= 0) & (y < self.gy)
-            a, key = a[inside], x[inside] * self.gy + y[inside]
+            occupied = self.ranks.occupied(x, y)
+            a, key = a[occupied], self.ranks.key(x[occupied], y[occupied])
             lo = np.searchsorted(self.sorted_key, key, "left")
             hi = np.searchsorted(self.sorted_key, key, "right")
             lengths = hi - lo

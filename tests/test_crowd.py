@@ -141,11 +141,12 @@ def test_python_equals_fmu_cs_in_a_crowd(tmp_path, formulation, n, rule):
 
 @pytest.mark.parametrize("formulation", ["norm-centralized", "norm-decentralized"])
 def test_a_robot_far_from_the_crowd_changes_nothing(tmp_path, formulation):
-    """One robot 1e9 m away from a packed ring: the C driver's hashed grids (right-hand rule,
-    centralized pairs) widen their cells to span / 2^26 instead of lumping the crowd into one
-    cell, and the run is still the Python driver's (k-d trees) to the last bit."""
+    """One robot 1e11 m away from a packed ring (2^33 of the right-hand grid's cells): the C
+    driver's hashed grids (right-hand rule, centralized pairs) and neighbour search keep the
+    crowd's cells (up to a span of 2^40 cells) instead of lumping the crowd into one, and the
+    run is still the Python driver's (k-d trees, numpy search) to the last bit."""
     data = swap(24, formulation, 24 * 1.4 / (2 * math.pi), 3.0, rule="right-hand")
-    data["agents"].append({"position": [1e9, -3e8], "velocity": [0.0, 0.0]})
+    data["agents"].append({"position": [1e11, -3e10], "velocity": [0.0, 0.0]})
     python = run(tmp_path, data, "python", "python")
     fmu = run(tmp_path, data, "fmu-cs", "fmu")
     assert python.active_count.max() >= 24

@@ -182,14 +182,15 @@ def test_cell_boundaries(c_search):
             check(c_search, p, r, 8, s, overlap, (None, h, 2 * h, h / 3))
 
 
-def _rounded_up_cell(h: float, seed: int):
-    """x_a, x_b, B0: agent b lies exactly 2.5e-10 cells or so below a cell boundary X + 1 but is
-    binned in cell X + 1 (its t rounds up; x0 = 0 and X ~ 2^24 make the rounding that large),
-    agent a sits mid-cell X, and B0 = the bound of ring 0 without the margin, above |x_b - x_a|."""
+def _rounded_up_cell(h: float, seed: int, bits: int):
+    """x_a, x_b, B0: agent b lies a rounding below a cell boundary X + 1 but is binned in cell
+    X + 1 (its t rounds up; x0 = 0 and X ~ 2^bits make the rounding that large: 2.5e-10 cells
+    at 2^24, 1.5e-5 at 2^38), agent a sits mid-cell X, and B0 = the bound of ring 0 without the
+    margin, above |x_b - x_a|."""
     inv = 1.0 / h
     rng = np.random.default_rng(seed)
     while True:
-        X = int(rng.integers(2 ** 23, 2 ** 25))
+        X = int(rng.integers(2 ** (bits - 1), 2 ** (bits + 1)))
         xb = float(Fraction(X + 1) * Fraction(h))
         while Fraction(xb) / Fraction(h) >= X + 1:
             xb = float(np.nextafter(xb, -np.inf))
@@ -204,14 +205,15 @@ def _rounded_up_cell(h: float, seed: int):
             xa = float(np.nextafter(xa, np.inf))
 
 
-@pytest.mark.parametrize("h", [0.7, 0.3])
-def test_margin_for_rounded_cells(c_search, h):
+@pytest.mark.parametrize("h, bits", [(0.7, 24), (0.3, 24), (0.7, 38)])
+def test_margin_for_rounded_cells(c_search, h, bits):
     """Where cell assignment rounds: b is binned one cell further than it is, so a's ring-0
     bound without neighbours.c's margin would claim that no unseen agent is closer than B0
     while b is. With c between b and B0 (K = 1), a must still take b; with buffers touching
-    between b and B0 (K = 0), a must still count b as dropped. Both fail with MARGIN = 0."""
+    between b and B0 (K = 0), a must still count b as dropped. Both fail with MARGIN = 0; at
+    2^38 cells (near the grid's 2^40) the rounding is 1.5e-5 cells, within the 2^-9 margin."""
     for seed in range(3):
-        xa, xb, B0 = _rounded_up_cell(h, seed)
+        xa, xb, B0 = _rounded_up_cell(h, seed, bits)
         d2b = (xb - xa) ** 2
         yc = (np.sqrt(d2b) + B0) / 2
         assert d2b < yc * yc < B0 * B0
@@ -223,6 +225,19 @@ def test_margin_for_rounded_cells(c_search, h):
         for overlap in ("norm", "component"):
             ref = check(c_search, p[:3], np.full(3, r), 0, None, overlap, (h,))
             assert ref.dropped[1] == 1
+
+
+def test_a_robot_flung_far_keeps_the_crowds_cells(c_search):
+    """A crowd of 400 in a 40 m square and one robot 1e11 m away (a diverged run flings one):
+    the cells stay the crowd's (a span of 2^40 cells; at 2^26 they were 1 500 m, one cell for
+    the whole crowd), and the result is the brute force's."""
+    rng = np.random.default_rng(3)
+    p = np.vstack([rng.uniform(0, 40, (400, 2)), [[1e11, -4e10]]])
+    r = np.full(401, 0.45)
+    for overlap in ("norm", "component"):
+        assert nb.cell_size(p, r, 8, overlap=overlap) == c_search.cell_size(p, r, 8, overlap=overlap) < 5.0
+        check(c_search, p, r, 8, None, overlap)
+        check(c_search, p, r, 3, 6.0, overlap)
 
 
 def test_cell_size_is_the_same_in_c(c_search):

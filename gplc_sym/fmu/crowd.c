@@ -114,7 +114,7 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->grid_start = take(&b, CROWD_N + 1, sizeof(int));
     wk->grid_item = take(&b, CROWD_N, sizeof(int));
     wk->grid_cell = take(&b, CROWD_N, sizeof(int));
-    wk->grid_key = take(&b, CROWD_N, sizeof(uint64_t));
+    wk->grid_key = take(&b, 2 * (size_t)CROWD_N, sizeof(uint64_t));
     wk->grid_around = take(&b, (size_t)AROUND * CROWD_N, sizeof(int));
     wk->grid_around_count = take(&b, CROWD_N, sizeof(int));
 #if CROWD_DECENTRALIZED
@@ -187,30 +187,29 @@ static void sort_ints(int *v, int n)
 }
 
 #if CROWD_RIGHT_HAND || !CROWD_DECENTRALIZED
-/* A uniform grid of cells of side h = half the query radius r (a query scans 5 x 5 cells, 25/4 r^2
- * instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only occupied cells
- * cost time and memory: an agent that strays far from the crowd (a run that diverged, a robot
- * sent to a distant goal) neither coarsens the cells nor adds empty ones. h >= span 2^-26 keeps
- * the cell coordinates below 2^27, so a cell's key (cx 2^27 + cy) is exact. The occupied cells
- * around a cell are looked up once per evaluation, when its first agent asks (AROUND at most:
- * h >= r / 2, so R <= 2 cells per axis). */
+/* A uniform grid of cells of side h, a little over half the query radius r (a query scans 5 x 5
+ * cells, 25/4 r^2 instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only
+ * occupied cells cost time and memory: an agent that strays far from the crowd (a run that
+ * diverged, a robot sent to a distant goal) neither coarsens the cells nor adds empty ones.
+ * h >= span 2^-40 keeps the cell coordinates (cx, cy, the key) below 2^40 + 1; a coordinate,
+ * (x - x0) / h rounded twice, is then off by at most 2^-12 cells, so two agents within r lie
+ * at most 2 + 2^-11 cells apart before truncation: h = r / 2 (1 + 2^-9) makes that below 2
+ * cells, and the R = 2 cells around an agent's hold every agent within r. The occupied cells
+ * around a cell are looked up once per evaluation, when its first agent asks (AROUND at most). */
 typedef struct {
     double x0, y0, h;
     int bits;
     uint64_t R; /* cells per axis within r of a cell */
 } Grid;
 
-static uint64_t cell_key(const Grid *g, const double *q, int a)
+/* The cell (cx, cy) of `key`, or -1 - the free slot it would take (open addressing, at most
+ * half full). */
+static int grid_find(const Grid *g, const Work *wk, uint64_t cx, uint64_t cy)
 {
-    uint64_t cx = (uint64_t)((q[2 * a] - g->x0) / g->h), cy = (uint64_t)((q[2 * a + 1] - g->y0) / g->h);
-    return (cx << 27) | cy;
-}
-
-/* The cell of `key`, or -1 - the free slot it would take (open addressing, at most half full). */
-static int grid_find(const Grid *g, const Work *wk, uint64_t key)
-{
-    int mask = (1 << g->bits) - 1, s = (int)((key * 0x9E3779B97F4A7C15ull) >> (64 - g->bits));
-    while (wk->grid_slot[s] >= 0 && wk->grid_key[wk->grid_slot[s]] != key) {
+    int mask = (1 << g->bits) - 1;
+    int s = (int)((cx * 0x9E3779B97F4A7C15ull + cy * 0xC2B2AE3D27D4EB4Full) >> (64 - g->bits));
+    while (wk->grid_slot[s] >= 0 &&
+           (wk->grid_key[2 * wk->grid_slot[s]] != cx || wk->grid_key[2 * wk->grid_slot[s] + 1] != cy)) {
         s = (s + 1) & mask;
     }
     return wk->grid_slot[s] >= 0 ? wk->grid_slot[s] : -1 - s;
@@ -235,9 +234,9 @@ static int grid_build(Grid *g, Work *wk, const double *q, double r)
         x1 = fmax(x1, q[2 * a]);
         y1 = fmax(y1, q[2 * a + 1]);
     }
-    g->h = fmax(r > 0 ? r / 2 : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 67108864.0);
+    g->h = fmax(r > 0 ? r / 2 * (1.0 + 1.0 / 512.0) : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 1099511627776.0);
     g->R = 1;
-    while ((double)g->R * g->h < r) {
+    while ((double)g->R * g->h < r * (1.0 + 1.0 / 1024.0)) { /* 2 at most: h >= r / 2 (1 + 2^-9) */
         g->R++;
     }
     g->bits = hash_bits();
@@ -245,12 +244,13 @@ static int grid_build(Grid *g, Work *wk, const double *q, double r)
         wk->grid_slot[c] = -1;
     }
     for (a = 0; a < CROWD_N; a++) {
-        uint64_t key = cell_key(g, q, a);
-        int found = grid_find(g, wk, key);
+        uint64_t cx = (uint64_t)((q[2 * a] - g->x0) / g->h), cy = (uint64_t)((q[2 * a + 1] - g->y0) / g->h);
+        int found = grid_find(g, wk, cx, cy);
         if (found < 0) {
             wk->grid_slot[-1 - found] = cells;
             found = cells;
-            wk->grid_key[cells] = key;
+            wk->grid_key[2 * cells] = cx;
+            wk->grid_key[2 * cells + 1] = cy;
             wk->grid_around_count[cells] = -1;
             wk->grid_start[++cells] = 0;
         }
@@ -273,11 +273,11 @@ static const int *grid_around(const Grid *g, Work *wk, int c, int *count)
 {
     int *around = wk->grid_around + (size_t)AROUND * c;
     if (wk->grid_around_count[c] < 0) {
-        uint64_t cx = wk->grid_key[c] >> 27, cy = wk->grid_key[c] & ((1u << 27) - 1), x, y;
+        uint64_t cx = wk->grid_key[2 * c], cy = wk->grid_key[2 * c + 1], x, y;
         int n = 0;
         for (y = cy > g->R ? cy - g->R : 0; y <= cy + g->R; y++) {
             for (x = cx > g->R ? cx - g->R : 0; x <= cx + g->R; x++) {
-                int found = grid_find(g, wk, (x << 27) | y);
+                int found = grid_find(g, wk, x, y);
                 if (found >= 0) {
                     around[n++] = found;
                 }

@@ -4,15 +4,16 @@
  * of cells around its own with a small insertion-sorted list of the k best (d2, b).
  *
  * Grid. x0, y0 = the smallest coordinates, h the cell size, inv = 1 / h; agent b lies in cell
- * (cx, cy) = (trunc((x_b - x0) * inv), trunc((y_b - y0) * inv)), integers in [0, 2^26] since
- * h >= span * 2^-26. Occupied cells go to an open-addressing hash table of 2n..4n slots; a
+ * (cx, cy) = (trunc((x_b - x0) * inv), trunc((y_b - y0) * inv)), integers in [0, 2^40] since
+ * h >= span * 2^-40 (a robot flung 10^11 m from a crowd of 2 m cells keeps the crowd's cells).
+ * Occupied cells go to an open-addressing hash table of 2n..4n slots, keyed by the pair; a
  * counting sort lists the agents cell by cell.
  *
  * Rings. Agent a in cell (cx, cy) scans ring R = 0, 1, 2, ... (the cells at Chebyshev
  * distance R from its own, clipped to the grid). After ring R, every agent not yet seen lies
  * outside the scanned square in x or in y. With t = (x_a - x0) * inv as computed, the gap to
  * the square's left side is t - (cx - R) and to its right side cx + R + 1 - t (in cells; a
- * side with no grid beyond it has no gap to respect). Bx = (min gap - 2^-20) * h * (1 - 2^-40)
+ * side with no grid beyond it has no gap to respect). Bx = (min gap - 2^-9) * h * (1 - 2^-40)
  * bounds |dx| of every x-outside agent from below, as computed (below), By likewise, and
  * L = fl(min(Bx, By)^2) bounds the computed d2 of every unseen agent from below, since
  * rounding is monotone. Agent a is finished when
@@ -28,10 +29,11 @@
  *     (an agent far from all others) the agent scans every agent outside the square instead,
  *     which bounds its cost by O(n).
  * Why Bx is a bound: t carries a relative error of at most 3u (u = 2^-53: a subtraction and a
- * product, with inv rounded), i.e. at most 3u 2^26 < 2^-24 cells, and so does each agent's
- * cell assignment near a cell boundary; the gap is rounded once more. An x-outside agent is
- * thus at least (gap - 2^-20) cells = (gap - 2^-20) h away in exact arithmetic, and its
- * computed |dx| (one more rounding) is at least that times (1 - u), above Bx.
+ * product, with inv rounded), i.e. at most 3u 2^40 = 3 2^-13 cells, and so does each agent's
+ * cell assignment near a cell boundary; the gap is rounded once more (u 2^40 = 2^-13 cells):
+ * 7 2^-13 < 2^-9 cells in all. An x-outside agent is thus at least (gap - 2^-9) cells =
+ * (gap - 2^-9) h away in exact arithmetic, and its computed |dx| (one more rounding) is at
+ * least that times (1 - u), above Bx.
  * This assumes IEEE double arithmetic rounded to nearest with no extended precision
  * (FLT_EVAL_METHOD 0) and no contraction of dx * dx + dy * dy into a fused multiply-add.
  *
@@ -45,15 +47,15 @@
 #include <stdint.h>
 
 #define GPLC_NB_SAFE (1.0 + 1.0 / 65536.0)           /* 1 + 2^-16: h slightly above a scale */
-#define GPLC_NB_MARGIN (1.0 / 1048576.0)             /* 2^-20 cell: rounding of t and cells */
+#define GPLC_NB_MARGIN (1.0 / 512.0)                 /* 2^-9 cell: rounding of t and cells */
 #define GPLC_NB_SHRINK (1.0 - 1.0 / 1099511627776.0) /* 1 - 2^-40: rounding of the bound */
-#define GPLC_NB_AXIS_CELLS (1.0 / 67108864.0)        /* 2^-26: h >= span * 2^-26 */
+#define GPLC_NB_AXIS_CELLS (1.0 / 1099511627776.0)   /* 2^-40: h >= span * 2^-40 */
 #define GPLC_NB_MIN_SIZE 1e-250                      /* so that 1 / h stays finite */
 #define GPLC_NB_MAX_SIZE 1e300                       /* so that h stays finite */
 #define GPLC_NB_GOLDEN UINT64_C(0x9E3779B97F4A7C15)
 
 typedef struct {
-    uint64_t *cell_key; /* per occupied cell: cx << 32 | cy */
+    uint64_t *cell_key; /* per occupied cell: cx, cy */
     double *best_d2;    /* min(k, n): d2 of the current agent's list */
     int *agent_cell;    /* n: the cell of each agent */
     int *order;         /* n: agents listed cell by cell */
@@ -102,7 +104,7 @@ size_t gplc_nb_workspace_size(int n, int k)
     if (n < 0 || k < 0) return 0;
     nn = (size_t)n;
     ints = 4 * nn + 1 + gplc_nb_table_size(n, NULL);
-    return sizeof(double) + nn * sizeof(uint64_t) + gplc_nb_slots(n, k) * sizeof(double)
+    return sizeof(double) + 2 * nn * sizeof(uint64_t) + gplc_nb_slots(n, k) * sizeof(double)
            + ints * sizeof(int);
 }
 
@@ -114,7 +116,7 @@ static int gplc_nb_carve(int n, int k, void *work, size_t work_bytes, gplc_nb_wo
     misaligned = (size_t)((uintptr_t)p % sizeof(double));
     if (misaligned != 0) p += sizeof(double) - misaligned;
     w->cell_key = (uint64_t *)(void *)p;
-    p += (size_t)n * sizeof(uint64_t);
+    p += 2 * (size_t)n * sizeof(uint64_t);
     w->best_d2 = (double *)(void *)p;
     p += gplc_nb_slots(n, k) * sizeof(double);
     w->agent_cell = (int *)(void *)p;
@@ -156,11 +158,14 @@ static int gplc_nb_check(int n, const double *position, const double *half_size,
 
 static long long gplc_nb_coord(double v, double v0, double inv) { return (long long)((v - v0) * inv); }
 
-static uint64_t gplc_nb_key(long long cx, long long cy) { return ((uint64_t)cx << 32) | (uint64_t)cy; }
-
-static size_t gplc_nb_hash(const gplc_nb_work *w, uint64_t key)
+static size_t gplc_nb_hash(const gplc_nb_work *w, uint64_t cx, uint64_t cy)
 {
-    return (size_t)((key * GPLC_NB_GOLDEN) >> (64 - w->table_bits));
+    return (size_t)((cx * GPLC_NB_GOLDEN + cy * UINT64_C(0xC2B2AE3D27D4EB4F)) >> (64 - w->table_bits));
+}
+
+static int gplc_nb_is(const gplc_nb_work *w, int c, uint64_t cx, uint64_t cy)
+{
+    return w->cell_key[2 * (size_t)c] == cx && w->cell_key[2 * (size_t)c + 1] == cy;
 }
 
 /* The grid of cell size h over the bounding box g already holds; h within [MIN, MAX]. */
@@ -183,13 +188,14 @@ static int gplc_nb_bin(int n, const double *position, const gplc_nb_grid *g, gpl
     size_t s;
     for (s = 0; s <= w->table_mask; s++) w->table[s] = -1;
     for (i = 0; i < n; i++) {
-        uint64_t key = gplc_nb_key(gplc_nb_coord(position[2 * i], g->x0, g->inv),
-                                   gplc_nb_coord(position[2 * i + 1], g->y0, g->inv));
-        s = gplc_nb_hash(w, key);
-        while (w->table[s] >= 0 && w->cell_key[w->table[s]] != key) s = (s + 1) & w->table_mask;
+        uint64_t cx = (uint64_t)gplc_nb_coord(position[2 * i], g->x0, g->inv);
+        uint64_t cy = (uint64_t)gplc_nb_coord(position[2 * i + 1], g->y0, g->inv);
+        s = gplc_nb_hash(w, cx, cy);
+        while (w->table[s] >= 0 && !gplc_nb_is(w, w->table[s], cx, cy)) s = (s + 1) & w->table_mask;
         if (w->table[s] < 0) {
             w->table[s] = cells;
-            w->cell_key[cells] = key;
+            w->cell_key[2 * (size_t)cells] = cx;
+            w->cell_key[2 * (size_t)cells + 1] = cy;
             w->cell_fill[cells] = 0;
             cells++;
         }
@@ -213,10 +219,9 @@ static void gplc_nb_sort(int n, int cells, gplc_nb_work *w)
 
 static int gplc_nb_find(const gplc_nb_work *w, long long cx, long long cy)
 {
-    uint64_t key = gplc_nb_key(cx, cy);
-    size_t s = gplc_nb_hash(w, key);
+    size_t s = gplc_nb_hash(w, (uint64_t)cx, (uint64_t)cy);
     while (w->table[s] >= 0) {
-        if (w->cell_key[w->table[s]] == key) return w->table[s];
+        if (gplc_nb_is(w, w->table[s], (uint64_t)cx, (uint64_t)cy)) return w->table[s];
         s = (s + 1) & w->table_mask;
     }
     return -1;
@@ -345,8 +350,8 @@ static void gplc_nb_outside(gplc_nb_state *st, int n, long long cx, long long cy
 {
     int b;
     for (b = 0; b < n; b++) {
-        uint64_t key = st->w.cell_key[st->w.agent_cell[b]];
-        long long bx = (long long)(key >> 32), by = (long long)(key & UINT64_C(0xFFFFFFFF));
+        const uint64_t *key = st->w.cell_key + 2 * (size_t)st->w.agent_cell[b];
+        long long bx = (long long)key[0], by = (long long)key[1];
         if (bx < cx - R || bx > cx + R || by < cy - R || by > cy + R) gplc_nb_consider(st, b);
     }
 }

@@ -54,8 +54,8 @@ size_t gplc_nb_workspace_size(int n, int k);
  *   overlap        GPLC_NB_NORM or GPLC_NB_COMPONENT
  *   k              slots per agent (>= 0; k >= n - 1 takes every candidate)
  *   sensing_radius s >= 0, or +INFINITY / any negative value for unlimited
- *   cell_size      > 0 to impose the grid's cell size (raised to span * 2^-26 if smaller: at
- *                  most 2^26 cells per axis), <= 0 for gplc_nb_cell_size's choice; the result
+ *   cell_size      > 0 to impose the grid's cell size (raised to span * 2^-40 if smaller: at
+ *                  most 2^40 cells per axis), <= 0 for gplc_nb_cell_size's choice; the result
  *                  never depends on it, only the time does
  *   work, work_bytes   the workspace
  * Outputs (each written in full on GPLC_NB_OK, untouched otherwise):
