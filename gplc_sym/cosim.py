@@ -79,7 +79,7 @@ class _Slave:
     vr: dict[str, int] = field(init=False)
 
     def __post_init__(self) -> None:
-        self.vr = {v.name: v.valueReference for v in self.loaded.model_description.modelVariables}
+        self.vr = self.loaded.value_reference
 
     def refs(self, names: list[str]) -> list[int]:
         missing = [n for n in names if n not in self.vr]

@@ -348,6 +348,29 @@ def test_closed_loop_fmu_refuses_bad_values(closed_cs, capsys, name, value, mess
     _fails(lambda: fmu.getReal([vr["agent[0].x"]]), capsys, "called in state error")
 
 
+@pytest.mark.parametrize("kind", ["cs", "controller", "plant", "me"])
+def test_written_description_reads_back_as_fmpy_reads_it(tmp_path, kind):
+    """The backends skip fmpy's parser for what they built (description.read_written): the GUID,
+    the model identifier and every value reference must be fmpy's, names with XML escapes too."""
+    from gplc_sym.fmu.contract import Variable
+    from gplc_sym.fmu.description import model_description, read_written
+    law = products.agent_law("component-decentralized", 3)
+    with zipfile.ZipFile(products.cached_fmu(law, kind)) as archive:
+        archive.extractall(tmp_path)
+    text = (tmp_path / "modelDescription.xml").read_text(encoding="utf-8")
+    md = fmpy.read_model_description(str(tmp_path))
+    written = read_written(text)
+    interface = md.modelExchange or md.coSimulation
+    assert (written.guid, written.identifier) == (md.guid, interface.modelIdentifier)
+    assert written.value_reference == {v.name: v.valueReference for v in md.modelVariables}
+    info, _ = products.model_for(law, kind)
+    odd = dataclasses.replace(info, identifier="odd", description='"a" & <b>',
+                              parameters=(Variable('k"&<>', "x & y", None, 10.0), *info.parameters[1:]))
+    again = read_written(model_description(odd, "{g&}"))
+    assert again.guid == "{g&}" and again.identifier == "odd"
+    assert list(again.value_reference)[0] == 'k"&<>' and len(again.value_reference) == len(md.modelVariables)
+
+
 def test_every_variable_keeps_its_name_and_default_in_the_c_tables(tmp_path, capsys):
     """config.h spells names, defaults and the positive parameters as runs (model.h), so that its
     size does not follow N: the C must still name every value reference as modelDescription.xml

@@ -207,11 +207,11 @@ def simulate_gplc(swap: Swap, backend: str = "fmu-cs", wall_budget: float | None
 def started_cs(law, step: float):
     """The law's cs FMU (built on first use), loaded once per process as run_scenario loads it
     (gplc_sym.fmu.simulate.load: so a run after this one reuses the extracted FMU and its
-    description), reset and initialized at the law's start: (instance, value references)."""
+    value references), reset and initialized at the law's start: (instance, value references)."""
     from gplc_sym.fmu.products import cached_fmu
     from gplc_sym.fmu.simulate import load, start_values
     loaded = load(cached_fmu(law, "cs"), "cs")
-    vr = {v.name: v.valueReference for v in loaded.model_description.modelVariables}
+    vr = loaded.value_reference
     slave = loaded.fresh()
     slave.setupExperiment(startTime=0.0)
     values = start_values(law, "cs", step)

@@ -25,7 +25,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Iterator
+from dataclasses import dataclass
 
 from .contract import STEP_NAME, ModelInfo, Variable, check_info, derivative_name
 
@@ -219,3 +219,38 @@ def _model_structure(info: ModelInfo) -> list[str]:
                 f'{_INDENT * 3}<Unknown index="{index}" dependencies="{index}" />' if own and index in state_set
                 else f'{_INDENT * 3}<Unknown index="{index}" />' for index in unknowns])
     return _block(1, "ModelStructure", groups)
+
+
+_HEAD = re.compile(r'<fmiModelDescription [^>]*?guid="([^"]*)"[^>]*>\s*<(?:ModelExchange|CoSimulation) '
+                   r'modelIdentifier="([^"]*)"')
+_VARIABLE = re.compile(r'<ScalarVariable name="([^"]*)" valueReference="([0-9]+)"')
+_UNESCAPES = {escaped: raw for raw, escaped in
+              {"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\r": "&#13;", "\n": "&#10;",
+               "\t": "&#09;"}.items()}
+_ENTITY = re.compile("|".join(map(re.escape, _UNESCAPES)))
+
+
+@dataclass(frozen=True)
+class Written:
+    """What an importer needs of a modelDescription.xml this module wrote."""
+
+    guid: str
+    identifier: str
+    value_reference: dict[str, int]
+
+
+def read_written(text: str) -> Written:
+    """The GUID, model identifier and value references of a modelDescription.xml that
+    model_description wrote, read back from its fixed layout (the root's attributes, then the
+    interface element; one ScalarVariable per line, name and valueReference first) in a
+    fraction of a second: fmpy's parser builds an object per variable, 6 s and 1 GB for the
+    260 000 variables of 10 000 agents. Not a reader of FMI files in general."""
+    head = _HEAD.search(text[:1 << 16])
+    if head is None:
+        raise ValueError("not a modelDescription.xml written by gplc_sym.fmu.description")
+    refs = {_unescaped(name) if "&" in name else name: int(vr) for name, vr in _VARIABLE.findall(text)}
+    return Written(_unescaped(head[1]), _unescaped(head[2]), refs)
+
+
+def _unescaped(text: str) -> str:
+    return _ENTITY.sub(lambda m: _UNESCAPES[m[0]], text)

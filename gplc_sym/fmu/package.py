@@ -215,25 +215,45 @@ def _name_runs(names: Sequence[str]) -> list[str]:
     """model_variable_name (model.h): the names grouped by their pattern (each counted number
     replaced by \\001, the first NAME_FIELDS of them), each group cut into runs along which the
     value reference and every number advance in steps."""
-    groups: dict[str, list[list[int]]] = {}
-    for vr, name in enumerate(names):
-        numbers = _NUMBER.findall(name)
-        if len(numbers) <= NAME_FIELDS and all(_FIELD.fullmatch(n) for n in numbers):
-            pattern = _NUMBER.sub("\001", name)
-        else:  # numbers beyond the fields, or with a leading zero, stay as written
-            pieces, numbers = _NUMBER.split(name), []
-            for k, number in enumerate(_NUMBER.findall(name)):
-                field = len(numbers) < NAME_FIELDS and _FIELD.fullmatch(number)
-                numbers += [number] if field else []
-                pieces[k] += "\001" if field else number
-            pattern = "".join(pieces)
-        groups.setdefault(pattern, []).append([vr, *map(int, numbers)])
+    patterns, counts, numbers = _patterns(names)
+    counts = np.array(counts, dtype=np.int64)
+    values = np.array(numbers, dtype=str).astype(np.int64) if numbers else np.zeros(0, np.int64)
+    start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
+    ids: dict[str, int] = {}
+    group = np.array([ids.setdefault(p, len(ids)) for p in patterns], dtype=np.int64)
+    order = np.argsort(group, kind="stable")  # by group, then by value reference
+    cuts = np.flatnonzero(np.diff(group[order])) + 1
     runs = []
-    for pattern, points in groups.items():
-        for (first_vr, *first), (vr_step, *step), count in _progressions(np.array(points)):
+    for pattern, vrs in zip(ids, np.split(order, cuts)):
+        points = np.column_stack([vrs, *(values[start[vrs] + j] for j in range(counts[vrs[0]]))])
+        for (first_vr, *first), (vr_step, *step), count in _progressions(points):
             runs.append((first_vr, f"{{{_c_string(pattern)}, {first_vr}, {max(vr_step, 1)}, {count}, {len(first)}, "
                                    f"{{{', '.join(map(str, first or [0]))}}}, {{{', '.join(map(str, step or [0]))}}}}}"))
     return [text for _, text in sorted(runs)]
+
+
+def _patterns(names: Sequence[str]) -> tuple[list[str], list[int], list[str]]:
+    """Each name's pattern, how many numbers it counts, and all counted numbers in order
+    (_name_runs). All names at once through one regular expression pass when every number
+    counts (the 260 000 names of 10 000 agents); name by name otherwise."""
+    joined = "\n".join(names)
+    found = _NUMBER.findall(joined)
+    if joined.count("\n") == len(names) - 1 and all(_FIELD.fullmatch(n) for n in set(found)):
+        patterns = _NUMBER.sub("\001", joined).split("\n") if names else []
+        counts = [p.count("\001") for p in patterns]
+        if "\001" not in joined and max(counts, default=0) <= NAME_FIELDS:
+            return patterns, counts, found
+    patterns, counts, numbers = [], [], []
+    for name in names:  # numbers beyond the fields, or with a leading zero, stay as written
+        pieces, counted = _NUMBER.split(name), []
+        for k, number in enumerate(_NUMBER.findall(name)):
+            field = len(counted) < NAME_FIELDS and _FIELD.fullmatch(number) is not None
+            counted += [number] if field else []
+            pieces[k] += "\001" if field else number
+        patterns.append("".join(pieces))
+        counts.append(len(counted))
+        numbers += counted
+    return patterns, counts, numbers
 
 
 def _config_h(info: ModelInfo, guid: str, step: float) -> str:

@@ -5,13 +5,18 @@ parameters per run, never rebuilds): instantiating per run costs more than the r
 a fresh logger callback per instance is what crashes fmpy (DESIGN pitfalls), so every instance
 shares one process-wide logger that keeps the FMU's error messages for the SimulationError.
 
-Samples stream: fmpy runs in a worker thread and hands its recorded rows over in blocks as it
-goes, so a long run is written as it is computed and an interrupted one keeps what it did.
+Samples stream, so a long run is written as it is computed and an interrupted one keeps what
+it did: a Co-Simulation FMU is stepped here, through fmpy's FMI 2.0 binding, one output interval
+per fmi2DoStep (the communication points fmpy.simulate_fmu takes); Model Exchange runs in
+fmpy.simulate_fmu (CVODE) in a worker thread that hands its recorded rows over in blocks.
+Only Model Exchange needs fmpy's model of modelDescription.xml (6 s and 1 GB at 10 000 agents);
+the other kinds read back the GUID and value references the product wrote (description.read_written).
 """
 
 from __future__ import annotations
 
 import atexit
+import math
 import queue
 import shutil
 import sys
@@ -23,7 +28,7 @@ from typing import Callable, Iterator
 
 import fmpy
 import numpy as np
-from fmpy.fmi1 import calloc, free
+from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
 
@@ -31,6 +36,7 @@ from ..laws import Law
 from ..record import Samples, block_samples
 from ..simulate import SimulationError
 from .contract import STEP_NAME
+from .description import read_written
 from .variables import NOISE_STEP, law_output_names, naming
 
 # ME runs: tight tolerances so the FMU is the accurate reference against the fixed-step RK4.
@@ -81,9 +87,10 @@ class LoadedFMU:
 
     path: Path
     unzipdir: str
-    model_description: object
+    value_reference: dict[str, int]
     instance: object
     kind: str
+    model_description: object = None  # fmpy's, for Model Exchange only
     used: bool = False
 
     def fresh(self):
@@ -99,19 +106,23 @@ _LOADED: dict[Path, LoadedFMU] = {}
 
 
 def load(path: Path, kind: str) -> LoadedFMU:
-    """Extract and instantiate `path` once per process."""
+    """Extract and instantiate `path` (an FMU the product built) once per process."""
     path = Path(path)
     if path not in _LOADED:
         unzipdir = fmpy.extract(str(path))
         atexit.register(shutil.rmtree, unzipdir, ignore_errors=True)
-        md = fmpy.read_model_description(unzipdir)
-        me = kind == "me"
-        interface = md.modelExchange if me else md.coSimulation
-        instance = (FMU2Model if me else FMU2Slave)(guid=md.guid, unzipDirectory=unzipdir,
-                                                    modelIdentifier=interface.modelIdentifier,
-                                                    instanceName=path.stem)
+        if kind == "me":
+            md = fmpy.read_model_description(unzipdir)
+            guid, identifier = md.guid, md.modelExchange.modelIdentifier
+            refs = {v.name: v.valueReference for v in md.modelVariables}
+        else:
+            md = None
+            written = read_written((Path(unzipdir) / "modelDescription.xml").read_text(encoding="utf-8"))
+            guid, identifier, refs = written.guid, written.identifier, written.value_reference
+        instance = (FMU2Model if kind == "me" else FMU2Slave)(guid=guid, unzipDirectory=unzipdir,
+                                                              modelIdentifier=identifier, instanceName=path.stem)
         instance.instantiate(callbacks=_CALLBACKS)
-        _LOADED[path] = LoadedFMU(path, unzipdir, md, instance, kind)
+        _LOADED[path] = LoadedFMU(path, unzipdir, refs, instance, kind, md)
     return _LOADED[path]
 
 
@@ -148,19 +159,59 @@ def to_samples(rows: np.ndarray, law: Law) -> Samples:
 
 def fmu_samples(law: Law, scenario, kind: str, path: Path, stop: Callable[[], bool] = lambda: False
                 ) -> Iterator[Samples]:
-    """The sample blocks of an fmpy run of the closed-loop FMU at `path` (kind "cs" or "me")."""
+    """The sample blocks of a run of the closed-loop FMU at `path` (kind "cs" or "me")."""
     loaded = load(path, kind)
-    kwargs = dict(stop_time=scenario.duration, output_interval=scenario.output_interval,
-                  start_values=start_values(law, kind, scenario.step),
-                  # a dict: fmpy tests each model variable for membership, a list makes that O(N^2)
-                  output=dict.fromkeys(output_names(law)),
-                  model_description=loaded.model_description, fmu_instance=loaded.fresh())
-    if kind == "me":
-        kwargs.update(solver="CVode", relative_tolerance=ME_TOLERANCE, step_size=ME_MAX_STEP, record_events=False)
-    for rows in _streamed(loaded, kwargs, stop, block_samples(law.n)):
+    if kind == "cs":
+        blocks = _stepped(loaded, law, scenario, stop, block_samples(law.n))
+    else:
+        kwargs = dict(stop_time=scenario.duration, output_interval=scenario.output_interval,
+                      start_values=start_values(law, kind, scenario.step),
+                      # a dict: fmpy tests each model variable for membership, a list makes that O(N^2)
+                      output=dict.fromkeys(output_names(law)), model_description=loaded.model_description,
+                      fmu_instance=loaded.fresh(), solver="CVode", relative_tolerance=ME_TOLERANCE,
+                      step_size=ME_MAX_STEP, record_events=False)
+        blocks = _streamed(loaded, kwargs, stop, block_samples(law.n))
+    for rows in blocks:
         block = to_samples(rows, law)
         _check_finite(block, law, loaded)
         yield block
+
+
+def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], block: int) -> Iterator[list]:
+    """A Co-Simulation run, one fmi2DoStep per output interval from t = 0 to the duration, its
+    rows (time, outputs) handed over in blocks of `block`: fmpy.simulate_fmu's communication
+    points (t_k = k * interval, the last one clipped to the duration), so the same results."""
+    fmu = loaded.fresh()
+    refs = loaded.value_reference
+    values = start_values(law, "cs", scenario.step)
+    outputs = [refs[name] for name in output_names(law)]
+    interval, stop_time, t, steps = scenario.output_interval, scenario.duration, 0.0, 0
+    rows: list = []
+    try:
+        fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+        fmu.setReal([refs[name] for name in values], list(values.values()))
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        rows.append((t, *fmu.getReal(outputs)))
+        while not (t > stop_time or math.isclose(t, stop_time)):
+            regular = (steps + 1) * interval
+            point = stop_time if regular > stop_time and not math.isclose(regular, stop_time) else regular
+            fmu.doStep(currentCommunicationPoint=t, communicationStepSize=point - t)
+            t = point
+            steps += math.isclose(t, regular)
+            rows.append((t, *fmu.getReal(outputs)))
+            if len(rows) >= block:
+                yield rows
+                rows = []
+            if stop():
+                break
+        fmu.terminate()
+    except FMICallException as exc:
+        detail = fmu_messages()
+        raise FMUError(f"{loaded.path.name}: failed after t = {t:.6g} s: {exc}"
+                       + (f" ({detail})" if detail else "")) from exc
+    if rows:
+        yield rows
 
 
 def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool], block: int) -> Iterator[list]:
