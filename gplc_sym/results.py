@@ -33,6 +33,8 @@ ROOM_MARGIN = 1 << 20
 """Bytes kept free beyond twice a block: HDF5's metadata and chunk index grow with the file."""
 BUFFER_ROWS = 256
 """Samples held in memory before one write: a write per sample would dominate a fast run."""
+BUFFER_BYTES = 1 << 24
+"""...or fewer when they hold more than this (16 MB): 256 samples of 10 000 robots are 225 MB."""
 CHUNK_BYTES = 1 << 20
 """Target size of one HDF5 chunk: large enough to compress well, small enough to stay cheap."""
 
@@ -114,7 +116,7 @@ class RunWriter:
         self.layout = layout
         self.n_rows = None if constraint_names is None else len(constraint_names)
         self._pending: list[Samples] = []
-        self._pending_rows = 0
+        self._pending_rows = self._pending_bytes = 0
         self.target.parent.mkdir(parents=True, exist_ok=True)
         fd, temporary = tempfile.mkstemp(dir=self.target.parent, prefix=f".{self.target.name}.", suffix=".tmp")
         os.close(fd)
@@ -143,7 +145,7 @@ class RunWriter:
         return False
 
     def append(self, block: Samples) -> None:
-        """Add a block of samples; held in memory until BUFFER_ROWS have accumulated."""
+        """Add a block of samples; held in memory until BUFFER_ROWS or BUFFER_BYTES accumulated."""
         if not self._file.id.valid:
             raise ValueError(f"{self.path}: writer is closed")
         if self.n_rows is None:
@@ -152,7 +154,8 @@ class RunWriter:
         self._check_shapes(block)
         self._pending.append(block)
         self._pending_rows += len(block)
-        if self._pending_rows >= BUFFER_ROWS:
+        self._pending_bytes += self._nbytes(block)
+        if self._pending_rows >= BUFFER_ROWS or self._pending_bytes >= BUFFER_BYTES:
             self.flush()
 
     def flush(self) -> None:
@@ -160,8 +163,8 @@ class RunWriter:
         if not self._pending:
             return
         block = Samples.concatenate(self._pending)
-        self._pending, self._pending_rows = [], 0
-        self._ensure_room(sum(getattr(block, name).nbytes for name in self._datasets))
+        self._pending, self._pending_rows, self._pending_bytes = [], 0, 0
+        self._ensure_room(self._nbytes(block))
         try:
             for name, dataset in self._datasets.items():
                 data = self._file_shape(name, getattr(block, name))
@@ -171,6 +174,9 @@ class RunWriter:
             self._file.flush()
         except (OSError, RuntimeError) as exc:
             raise _write_error(self.path, exc) from exc
+
+    def _nbytes(self, block: Samples) -> int:
+        return sum(getattr(block, name).nbytes for name in self._datasets)
 
     def _ensure_room(self, nbytes: int) -> None:
         """Refuse a write the disk or the file-size limit cannot take, before HDF5 tries it.

@@ -51,6 +51,12 @@ def model_description(info: ModelInfo, guid: str, *, step: float = 0.005, stop_t
     """
     check_info(info, step)
     check_stop_time(info, stop_time)
+    return checked_description(info, guid, step, stop_time)
+
+
+def checked_description(info: ModelInfo, guid: str, step: float, stop_time: float | None) -> str:
+    """model_description of an `info` already checked (package.fmu_files checks it once: the
+    check walks every variable, 0.25 s at 10 000 agents)."""
     units = sorted({v.unit for v in _all_variables(info) if v.unit is not None} | _step_unit(info))
     lines = [
         _open(0, "fmiModelDescription", {

@@ -29,7 +29,7 @@ import numpy as np
 
 from ..codegen import generate_bundle
 from .contract import ModelInfo, check_function, check_info, densified, model_name, variable_names
-from .description import check_stop_time, model_description, source_files
+from .description import check_stop_time, checked_description, source_files
 
 HERE = Path(__file__).resolve().parent
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -107,7 +107,7 @@ def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float 
     sources = _sources(info, functions)
     guid = _guid(info, step, stop_time, sources)
     sources["config.h"] = _config_h(info, guid, step)
-    return {"modelDescription.xml": model_description(info, guid, step=step, stop_time=stop_time),
+    return {"modelDescription.xml": checked_description(info, guid, step, stop_time),
             **{f"sources/{name}": text for name, text in sources.items()}}
 
 
@@ -239,7 +239,7 @@ def _patterns(names: Sequence[str]) -> tuple[list[str], list[int], list[str]]:
     joined = "\n".join(names)
     found = _NUMBER.findall(joined)
     if joined.count("\n") == len(names) - 1 and all(_FIELD.fullmatch(n) for n in set(found)):
-        patterns = _NUMBER.sub("\001", joined).split("\n") if names else []
+        patterns = _NUMBER.sub("\001", joined).split("\n")
         counts = [p.count("\001") for p in patterns]
         if "\001" not in joined and max(counts, default=0) <= NAME_FIELDS:
             return patterns, counts, found

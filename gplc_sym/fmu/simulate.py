@@ -22,6 +22,7 @@ import shutil
 import sys
 import threading
 from collections import deque
+from ctypes import POINTER
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterator
@@ -30,7 +31,7 @@ import fmpy
 import numpy as np
 from fmpy.fmi1 import FMICallException, calloc, free
 from fmpy.fmi2 import (FMU2Model, FMU2Slave, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2ValueReference)
 
 from ..laws import Law
 from ..record import Samples, block_samples
@@ -177,32 +178,42 @@ def fmu_samples(law: Law, scenario, kind: str, path: Path, stop: Callable[[], bo
         yield block
 
 
-def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], block: int) -> Iterator[list]:
+def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], block: int) -> Iterator[np.ndarray]:
     """A Co-Simulation run, one fmi2DoStep per output interval from t = 0 to the duration, its
-    rows (time, outputs) handed over in blocks of `block`: fmpy.simulate_fmu's communication
-    points (t_k = k * interval, the last one clipped to the duration), so the same results."""
+    rows (time, outputs) handed over in arrays of `block` rows: fmpy.simulate_fmu's
+    communication points (t_k = k * interval, the last one clipped to the duration), so the
+    same results. fmi2GetReal writes each row straight into the array (fmpy's getReal makes a
+    list of Python floats: 3.5 MB per sample of 10 000 robots)."""
     fmu = loaded.fresh()
     refs = loaded.value_reference
     values = start_values(law, "cs", scenario.step)
-    outputs = [refs[name] for name in output_names(law)]
+    names = output_names(law)
+    outputs = (fmi2ValueReference * len(names))(*(refs[name] for name in names))
     interval, stop_time, t, steps = scenario.output_interval, scenario.duration, 0.0, 0
-    rows: list = []
+    rows, filled = np.empty((block, 1 + len(names))), 0
+
+    def sample() -> None:
+        nonlocal filled
+        rows[filled, 0] = t
+        fmu.fmi2GetReal(fmu.component, outputs, len(names), rows[filled, 1:].ctypes.data_as(POINTER(fmi2Real)))
+        filled += 1
+
     try:
         fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
         fmu.setReal([refs[name] for name in values], list(values.values()))
         fmu.enterInitializationMode()
         fmu.exitInitializationMode()
-        rows.append((t, *fmu.getReal(outputs)))
+        sample()
         while not (t > stop_time or math.isclose(t, stop_time)):
             regular = (steps + 1) * interval
             point = stop_time if regular > stop_time and not math.isclose(regular, stop_time) else regular
             fmu.doStep(currentCommunicationPoint=t, communicationStepSize=point - t)
             t = point
             steps += math.isclose(t, regular)
-            rows.append((t, *fmu.getReal(outputs)))
-            if len(rows) >= block:
+            sample()
+            if filled == block:
                 yield rows
-                rows = []
+                rows, filled = np.empty_like(rows), 0
             if stop():
                 break
         fmu.terminate()
@@ -210,8 +221,8 @@ def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], bl
         detail = fmu_messages()
         raise FMUError(f"{loaded.path.name}: failed after t = {t:.6g} s: {exc}"
                        + (f" ({detail})" if detail else "")) from exc
-    if rows:
-        yield rows
+    if filled:
+        yield rows[:filled]
 
 
 def _streamed(loaded: LoadedFMU, kwargs: dict, stop: Callable[[], bool], block: int) -> Iterator[list]:
