@@ -48,6 +48,7 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define ROW_CAPACITY (CROWD_RPP * (PAIR_CAPACITY + CROWD_M * CROWD_N))
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
 #define AROUND 25 /* the grid's cells around a cell (grid_around) */
+#define NEAR_CAPACITY (256 * (size_t)CROWD_N + 64) /* entries of the right-hand rule's near lists */
 
 /* gplc_crowd_model's non-zero statuses; gplc_crowd_failure says what each means. */
 enum {
@@ -65,6 +66,8 @@ typedef struct {
     int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell;
     int *grid_around, *grid_around_count;
     uint64_t *grid_key;
+    double *near_q, *near_reach; /* the near lists' positions and reach when listed */
+    int *near_valid, *near_start, *near_item;
     int *nb_index, *nb_count, *nb_dropped;
     void *nb_work;
     size_t nb_bytes;
@@ -117,6 +120,13 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->grid_key = take(&b, 2 * (size_t)CROWD_N, sizeof(uint64_t));
     wk->grid_around = take(&b, (size_t)AROUND * CROWD_N, sizeof(int));
     wk->grid_around_count = take(&b, CROWD_N, sizeof(int));
+#if CROWD_L > 0 && CROWD_RIGHT_HAND
+    wk->near_q = take(&b, NC, sizeof(double));
+    wk->near_reach = take(&b, 1, sizeof(double));
+    wk->near_valid = take(&b, 1, sizeof(int));
+    wk->near_start = take(&b, CROWD_N + 1, sizeof(int));
+    wk->near_item = take(&b, NEAR_CAPACITY, sizeof(int));
+#endif
 #if CROWD_DECENTRALIZED
     wk->nb_index = take(&b, (size_t)CROWD_N * (CROWD_K > 0 ? CROWD_K : 1), sizeof(int));
     wk->nb_count = take(&b, CROWD_N, sizeof(int));
@@ -358,18 +368,53 @@ static int weightless(const double *q, const double *qd, const double *v_pref, d
     return dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds || dx * dx + dy * dy > beyond * beyond;
 }
 
+/* Near lists (Verlet lists) of the right-hand rule: per agent, the agents within reach + 2 skin,
+ * in index order, listed from the grid at some evaluation and kept, in the work vector, while no
+ * agent has moved a skin from where it was then (and the reach is the same). An agent within
+ * reach now was within reach + 2 skin then (triangle inequality; the 1e-9 margins cover every
+ * rounding), so filtering a list by the reach gives exactly the grid's candidates, already in
+ * index order: the sums are the same bits. The lists are rebuilt every few steps (skin = reach /
+ * 16: 0.73 m for the default reach, nine steps of 0.05 s at 1.5 m/s), where each evaluation
+ * used to bin the agents and scan 25 cells per agent. The work vector starts zeroed (FMI's
+ * allocateMemory), so the first evaluation lists; one that does not fit NEAR_CAPACITY is used
+ * once and not kept. */
+static int near_lists_hold(const double *q, const Work *wk, double reach)
+{
+    double limit = reach / 16 * (1 - 1e-9);
+    int a;
+    if (!*wk->near_valid || *wk->near_reach != reach) {
+        return 0;
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        double dx = q[2 * a] - wk->near_q[2 * a], dy = q[2 * a + 1] - wk->near_q[2 * a + 1];
+        if (!(dx * dx + dy * dy <= limit * limit)) { /* NaN too: the grid reports it */
+            return 0;
+        }
+    }
+    return 1;
+}
+
 /* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
 static int right_hand_weights(const double *p, const double *q, const double *qd, Work *wk, Sub *s)
 {
     Grid g;
-    double reach = 0;
-    int a, k, status;
+    double reach = 0, listed, r2;
+    int a, k, status, hold;
+    size_t used = 0;
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
-    status = grid_build(&g, wk, q, reach);
-    if (status) {
-        return status;
+    r2 = reach * reach;
+    listed = (reach + 2 * (reach / 16)) * (1 + 1e-9);
+    hold = near_lists_hold(q, wk, reach);
+    if (!hold) {
+        status = grid_build(&g, wk, q, listed);
+        if (status) {
+            return status;
+        }
+        *wk->near_valid = 1;
+        *wk->near_reach = reach;
+        memcpy(wk->near_q, q, NC * sizeof(double));
     }
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
@@ -377,13 +422,31 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
         /* b_j's clip: nothing counts beyond |p_T - p| + l (the margin as weightless's) */
         double beyond = (hypot(p_T[0] - q[2 * a], p_T[1] - q[2 * a + 1]) + clearance) * (1 + 1e-12);
-        int n = grid_near(&g, wk, q, a, reach, 0, wk->cand), m = 0;
-        for (k = 0; k < n; k++) {
-            if (!weightless(q, qd, wk->v_pref + 2 * a, beyond, a, wk->cand[k])) {
-                wk->cand[m++] = wk->cand[k];
+        const int *near;
+        int n, m = 0;
+        if (hold) {
+            near = wk->near_item + wk->near_start[a];
+            n = wk->near_start[a + 1] - wk->near_start[a];
+        } else {
+            n = grid_near(&g, wk, q, a, listed, 0, wk->cand);
+            sort_ints(wk->cand, n);
+            if (*wk->near_valid && used + (size_t)n <= NEAR_CAPACITY) {
+                wk->near_start[a] = (int)used;
+                memcpy(wk->near_item + used, wk->cand, (size_t)n * sizeof(int));
+                used += (size_t)n;
+                wk->near_start[a + 1] = (int)used;
+            } else {
+                *wk->near_valid = 0;
+            }
+            near = wk->cand;
+        }
+        for (k = 0; k < n; k++) { /* the grid's candidates (grid_near), then weightless's cut */
+            int b = near[k];
+            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
+            if (dx * dx + dy * dy <= r2 && !weightless(q, qd, wk->v_pref + 2 * a, beyond, a, b)) {
+                wk->cand[m++] = b;
             }
         }
-        sort_ints(wk->cand, m); /* the symbolic sum's order */
         for (k = 0; k < m; k++) {
             int b = wk->cand[k];
             s->arg[0] = wk->v_pref + 2 * a;
