@@ -2,7 +2,7 @@
 large for circle_swap.py's recorded run in one sitting.
 
     python experiments/bench/swap_core.py [--n 10000] [--formulation norm-decentralized]
-        [--check-every 20] [--progress-every 5000] [--steps S]
+        [--check-every 20] [--progress-every 5000] [--steps S] [--set KEY=VALUE ...]
 
 Why: at N = 10 000 the swap is 212 807 steps; circle_swap.py runs it twice (stepping alone, then
 recorded through fmpy and HDF5), which this machine cannot fit into one session. This runs it
@@ -13,7 +13,8 @@ circle_swap.started_cs), fmi2DoStep one 0.05 s step after another (timed: core m
 circle_swap.py's core), and every `check_every` steps reads the positions and velocities: the
 smallest centre distance of any two robots (scipy's k-d tree; so a contact shorter than the
 check interval can be missed) and the largest speed. At the end: robots within goal_tolerance
-of their goals, and the process's peak RSS. A progress line goes to stderr every
+of their goals, a SHA-256 of the final positions and velocities (two runs, e.g. with
+and without a `--set` override, compare bit for bit), and the process's peak RSS. A progress line goes to stderr every
 `progress_every` steps (the core time of those steps: a phase that slows shows); the result is
 one JSON line on stdout.
 """
@@ -21,6 +22,7 @@ one JSON line on stdout.
 from __future__ import annotations
 
 import argparse
+import hashlib
 import json
 import resource
 import sys
@@ -37,14 +39,15 @@ from baselines import circle_swap  # noqa: E402
 from circle_swap import gplc_scenario, started_cs, write_toml  # noqa: E402
 
 
-def run(n: int, formulation: str, check_every: int, progress_every: int, steps: int | None = None) -> dict:
+def run(n: int, formulation: str, check_every: int, progress_every: int, steps: int | None = None,
+        parameters: dict | None = None) -> dict:
     from gplc_sym.fmu.products import cached_fmu
     from gplc_sym.laws import law_of
     from gplc_sym.scenario import load_scenario
     swap = circle_swap(n)
     steps = swap.n_steps if steps is None else min(steps, swap.n_steps)
     with tempfile.TemporaryDirectory(prefix="swap_core_") as folder:
-        data = {**gplc_scenario(swap, f"swap_core_{n}"), "formulation": formulation}
+        data = {**gplc_scenario(swap, f"swap_core_{n}", parameters=parameters), "formulation": formulation}
         law = law_of(load_scenario(write_toml(data, Path(folder) / "swap.toml")))
         start = time.perf_counter()
         cached_fmu(law, "cs")
@@ -69,10 +72,11 @@ def run(n: int, formulation: str, check_every: int, progress_every: int, steps: 
                       f"{min_distance / (2 * swap.body_radius):.3f}, max speed {max_speed:.3g} m/s",
                       file=sys.stderr, flush=True)
                 last = core
-    return {"n": n, "formulation": formulation, "build_s": build_s, "setup_s": setup_s, "steps": steps,
+    return {"n": n, "formulation": formulation, "parameters": parameters or {}, "build_s": build_s, "setup_s": setup_s, "steps": steps,
             "steps_planned": swap.n_steps, "core_ms_per_step": 1e3 * core / steps,
             "arrived": int((np.hypot(*(q - swap.goals).T) < swap.goal_tolerance).sum()),
             "min_distance_ratio": min_distance / (2 * swap.body_radius), "max_speed": max_speed,
+            "final_state_sha256": hashlib.sha256(np.concatenate([q.ravel(), v.ravel()]).tobytes()).hexdigest(),
             "check_every": check_every, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
@@ -83,8 +87,11 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--check-every", type=int, default=20, help="steps between distance and speed checks")
     ap.add_argument("--progress-every", type=int, default=5000, help="steps between progress lines")
     ap.add_argument("--steps", type=int, default=None, help="stop after this many steps (default: the whole swap)")
+    ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
+                    help="override circle_swap.py's GPLC parameters (a number), e.g. sensing_radius=5")
     args = ap.parse_args(argv)
-    print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every, args.steps)))
+    parameters = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
+    print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every, args.steps, parameters)))
     return 0
 
 
