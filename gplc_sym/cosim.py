@@ -31,12 +31,10 @@ active while the hold applies the force one step later.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
 from typing import Callable, Iterator
 
 import numpy as np
 from fmpy.fmi1 import FMICallException
-from fmpy.fmi2 import FMU2Slave
 
 from .fmu.products import cached_fmu
 from .fmu.simulate import FMUError, LoadedFMU, fmu_messages, load, start_values
@@ -71,32 +69,6 @@ def actuation_names(law: Law) -> list[str]:
                              [names.control_force(i) for i in range(law.n)])]
 
 
-@dataclass
-class _Slave:
-    """A loaded CS FMU with its value references by name."""
-
-    loaded: LoadedFMU
-    vr: dict[str, int] = field(init=False)
-
-    def __post_init__(self) -> None:
-        self.vr = self.loaded.value_reference
-
-    def refs(self, names: list[str]) -> list[int]:
-        missing = [n for n in names if n not in self.vr]
-        if missing:
-            raise KeyError(f"{self.loaded.path.name} has no variables {missing}")
-        return [self.vr[n] for n in names]
-
-    def start(self, values: dict[str, float]) -> FMU2Slave:
-        """The instance, reset, with `values` set and initialized at t = 0."""
-        fmu = self.loaded.fresh()
-        fmu.setupExperiment(startTime=0.0)
-        fmu.setReal(self.refs(list(values)), list(values.values()))
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
-        return fmu
-
-
 def communication_steps(duration: float, step: float) -> int:
     """How many steps of `step` make `duration`; a ValueError unless a whole, positive number."""
     if not (math.isfinite(step) and step > 0):
@@ -116,8 +88,8 @@ def cosim_samples(law: Law, scenario, communication_step: float,
     non-finite result inside one is an FMUError naming both FMUs and the time.
     """
     n_steps = communication_steps(scenario.duration, communication_step)
-    controller = _Slave(load(cached_fmu(law, "controller"), "controller"))
-    plant = _Slave(load(cached_fmu(law, "plant", PLANT_STEP), "plant"))
+    controller = load(cached_fmu(law, "controller"), "controller")
+    plant = load(cached_fmu(law, "plant", PLANT_STEP), "plant")
     rows: list[tuple[float, list[float], list[float]]] = []
     block = block_samples(law.n)
     reached = 0.0
@@ -132,7 +104,7 @@ def cosim_samples(law: Law, scenario, communication_step: float,
                 rows = []
     except FMICallException as exc:
         detail = fmu_messages()
-        raise FMUError(f"co-simulation of {controller.loaded.path.name} with {plant.loaded.path.name} "
+        raise FMUError(f"co-simulation of {controller.path.name} with {plant.path.name} "
                        f"failed at t = {reached:.6g} s: {exc}" + (f" ({detail})" if detail else "")) from exc
     if rows:
         yield _to_samples(rows, law)
@@ -144,12 +116,12 @@ def cosimulate(scenario, communication_step: float = 0.005) -> Samples:
     return Samples.concatenate(cosim_samples(law, scenario, communication_step))
 
 
-def _master(controller: _Slave, plant: _Slave, law: Law, h: float,
+def _master(controller: LoadedFMU, plant: LoadedFMU, law: Law, h: float,
             n_steps: int) -> Iterator[tuple[float, list[float], list[float]]]:
     """The fixed-step master loop: measure, control, actuate, step both; yields (t, plant y, controller y)."""
     n = law.n
-    ctl = controller.start(start_values(law, "controller"))
-    pl = plant.start({k: v for k, v in start_values(law, "cs", h).items() if k in plant.vr})
+    ctl = controller.started(start_values(law, "controller"))
+    pl = plant.started({k: v for k, v in start_values(law, "cs", h).items() if k in plant.value_reference})
     measured = plant.refs(measurement_names(law) + [ENERGY])
     measured_in = controller.refs(measurement_names(law))
     commands = controller.refs(command_names(law))

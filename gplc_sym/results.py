@@ -154,7 +154,7 @@ class RunWriter:
         self._check_shapes(block)
         self._pending.append(block)
         self._pending_rows += len(block)
-        self._pending_bytes += self._nbytes(block)
+        self._pending_bytes += sum(getattr(block, name).nbytes for name in self._datasets)
         if self._pending_rows >= BUFFER_ROWS or self._pending_bytes >= BUFFER_BYTES:
             self.flush()
 
@@ -162,9 +162,9 @@ class RunWriter:
         """Write the buffered samples and flush the file, so that it is readable if killed now."""
         if not self._pending:
             return
-        block = Samples.concatenate(self._pending)
+        block, nbytes = Samples.concatenate(self._pending), self._pending_bytes
         self._pending, self._pending_rows, self._pending_bytes = [], 0, 0
-        self._ensure_room(self._nbytes(block))
+        self._ensure_room(nbytes)
         try:
             for name, dataset in self._datasets.items():
                 data = self._file_shape(name, getattr(block, name))
@@ -174,9 +174,6 @@ class RunWriter:
             self._file.flush()
         except (OSError, RuntimeError) as exc:
             raise _write_error(self.path, exc) from exc
-
-    def _nbytes(self, block: Samples) -> int:
-        return sum(getattr(block, name).nbytes for name in self._datasets)
 
     def _ensure_room(self, nbytes: int) -> None:
         """Refuse a write the disk or the file-size limit cannot take, before HDF5 tries it.

@@ -211,14 +211,7 @@ def started_cs(law, step: float):
     from gplc_sym.fmu.products import cached_fmu
     from gplc_sym.fmu.simulate import load, start_values
     loaded = load(cached_fmu(law, "cs"), "cs")
-    vr = loaded.value_reference
-    slave = loaded.fresh()
-    slave.setupExperiment(startTime=0.0)
-    values = start_values(law, "cs", step)
-    slave.enterInitializationMode()
-    slave.setReal([vr[k] for k in values], list(values.values()))
-    slave.exitInitializationMode()
-    return slave, vr
+    return loaded.started(start_values(law, "cs", step)), loaded.value_reference
 
 
 def _core_per_step(law, scenario, budget: float | None) -> float:

@@ -49,6 +49,7 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
 #define AROUND 25 /* the grid's cells around a cell (grid_around) */
 #define NEAR_CAPACITY (256 * (size_t)CROWD_N + 64) /* entries of the right-hand rule's near lists */
+#define NEAR_SKIN(reach) ((reach) / 16)                 /* how far an agent may move before they are rebuilt */
 
 /* gplc_crowd_model's non-zero statuses; gplc_crowd_failure says what each means. */
 enum {
@@ -380,7 +381,7 @@ static int weightless(const double *q, const double *qd, const double *v_pref, d
  * once and not kept. */
 static int near_lists_hold(const double *q, const Work *wk, double reach)
 {
-    double limit = reach / 16 * (1 - 1e-9);
+    double limit = NEAR_SKIN(reach) * (1 - 1e-9);
     int a;
     if (!*wk->near_valid || *wk->near_reach != reach) {
         return 0;
@@ -405,7 +406,7 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
     r2 = reach * reach;
-    listed = (reach + 2 * (reach / 16)) * (1 + 1e-9);
+    listed = (reach + 2 * NEAR_SKIN(reach)) * (1 + 1e-9);
     hold = near_lists_hold(q, wk, reach);
     if (!hold) {
         status = grid_build(&g, wk, q, listed);

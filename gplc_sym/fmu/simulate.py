@@ -102,6 +102,22 @@ class LoadedFMU:
         fmu_messages()
         return self.instance
 
+    def refs(self, names: list[str]) -> list[int]:
+        """The value references of `names`; a KeyError naming the FMU and the missing ones."""
+        missing = [n for n in names if n not in self.value_reference]
+        if missing:
+            raise KeyError(f"{self.path.name} has no variables {missing}")
+        return [self.value_reference[n] for n in names]
+
+    def started(self, values: dict[str, float], stop_time: float | None = None):
+        """The instance, reset, with `values` set and initialized at t = 0."""
+        fmu = self.fresh()
+        fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
+        fmu.setReal(self.refs(list(values)), list(values.values()))
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+        return fmu
+
 
 _LOADED: dict[Path, LoadedFMU] = {}
 
@@ -184,11 +200,8 @@ def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], bl
     communication points (t_k = k * interval, the last one clipped to the duration), so the
     same results. fmi2GetReal writes each row straight into the array (fmpy's getReal makes a
     list of Python floats: 3.5 MB per sample of 10 000 robots)."""
-    fmu = loaded.fresh()
-    refs = loaded.value_reference
-    values = start_values(law, "cs", scenario.step)
     names = output_names(law)
-    outputs = (fmi2ValueReference * len(names))(*(refs[name] for name in names))
+    outputs = (fmi2ValueReference * len(names))(*loaded.refs(names))
     interval, stop_time, t, steps = scenario.output_interval, scenario.duration, 0.0, 0
     rows, filled = np.empty((block, 1 + len(names))), 0
 
@@ -199,10 +212,7 @@ def _stepped(loaded: LoadedFMU, law: Law, scenario, stop: Callable[[], bool], bl
         filled += 1
 
     try:
-        fmu.setupExperiment(startTime=0.0, stopTime=stop_time)
-        fmu.setReal([refs[name] for name in values], list(values.values()))
-        fmu.enterInitializationMode()
-        fmu.exitInitializationMode()
+        fmu = loaded.started(start_values(law, "cs", scenario.step), stop_time)
         sample()
         while not (t > stop_time or math.isclose(t, stop_time)):
             regular = (steps + 1) * interval
