@@ -430,6 +430,9 @@ class CSearch:
         lib.gplc_nb_cell_size.argtypes = [ctypes.c_int, double_p, double_p, ctypes.c_int, ctypes.c_int, ctypes.c_double,
                                           ctypes.c_void_p, ctypes.c_size_t, double_p]
         lib.gplc_nb_cell_size.restype = ctypes.c_int
+        lib.gplc_nb_select.argtypes = [ctypes.c_int, double_p, double_p, ctypes.c_int, ctypes.c_int, ctypes.c_double,
+                                       ctypes.c_int, int_p, ctypes.c_int, double_p, int_p, int_p, int_p]
+        lib.gplc_nb_select.restype = ctypes.c_int
         lib.gplc_nb_status_text.argtypes = [ctypes.c_int]
         lib.gplc_nb_status_text.restype = ctypes.c_char_p
         self._work = ctypes.create_string_buffer(0)
@@ -464,6 +467,21 @@ class CSearch:
             dropped.ctypes.data_as(int_p), ctypes.byref(total)))
         assert total.value == int(dropped.sum())
         return Neighbours(index.astype(np.int64), count.astype(np.int64), dropped.astype(np.int64))
+
+    def select(self, positions, half_sizes, max_neighbours: int, sensing_radius: float | None, agent: int,
+               candidates, *, overlap: Overlap = "norm") -> tuple[np.ndarray, int, int]:
+        """gplc_nb_select: agent's (row, count, dropped) from `candidates`, which must hold every
+        agent within the sensing radius (the crowd driver's near lists)."""
+        p, r, k, _, s, overlap = _inputs(positions, half_sizes, max_neighbours, sensing_radius, overlap)
+        candidates = np.ascontiguousarray(candidates, dtype=np.intc)
+        row, best = np.zeros(max(k, 1), np.intc), np.zeros(max(k, 1))
+        count, dropped = ctypes.c_int(), ctypes.c_int()
+        int_p = ctypes.POINTER(ctypes.c_int)
+        self._check(self.lib.gplc_nb_select(
+            len(p), *self._arrays(p, r), OVERLAPS.index(overlap), k, s, agent, candidates.ctypes.data_as(int_p),
+            len(candidates), best.ctypes.data_as(ctypes.POINTER(ctypes.c_double)), row.ctypes.data_as(int_p),
+            ctypes.byref(count), ctypes.byref(dropped)))
+        return row[:k].astype(np.int64), count.value, dropped.value
 
     def cell_size(self, positions, half_sizes, max_neighbours: int, sensing_radius: float | None = None, *,
                   overlap: Overlap = "norm") -> float:

@@ -72,6 +72,31 @@ def test_random_crowds(c_search, density):
                     check(c_search, p, r, k, s, overlap)
 
 
+@pytest.mark.parametrize("density", [0.4, 30.0])
+def test_select_from_candidate_lists(c_search, density):
+    """gplc_nb_select (the crowd driver's Verlet lists): any superset of the agents within the
+    sensing radius, shuffled, with the agent itself and duplicates of nothing, gives the search's
+    row, count and dropped count (lattice ties included)."""
+    rng = np.random.default_rng(11)
+    n = 300
+    side = np.sqrt(n / density)
+    lattice = np.round(rng.uniform(-side / 2, side / 2, (n, 2)) * 4) / 4  # many equal distances
+    r = rng.uniform(0.2, 0.6, (n, 2))
+    for overlap in ("norm", "component"):
+        for k, s in ((8, 1.8 / np.sqrt(density) + 0.5), (3, 0.9), (n - 1, 2.0)):
+            ref = nb.brute_force(lattice, r, k, s, overlap=overlap)
+            for a in rng.choice(n, 40, replace=False):
+                d = np.hypot(*(lattice - lattice[a]).T)
+                within = np.flatnonzero(d <= s * (1 + 1e-9))
+                extra = np.flatnonzero((d > s) & (rng.uniform(size=n) < 0.3))
+                candidates = rng.permutation(np.concatenate([within, extra]))
+                row, count, dropped = c_search.select(lattice, r, k, s, int(a), candidates, overlap=overlap)
+                np.testing.assert_array_equal(row, ref.index[a], err_msg=f"agent {a} k={k} {overlap}")
+                assert (count, dropped) == (ref.count[a], ref.dropped[a])
+    with pytest.raises(ValueError, match="bad input"):
+        c_search.select(lattice, r, 8, 2.0, 0, [n])  # a candidate that is no agent
+
+
 def test_thousands(c_search):
     """A few thousand agents: a sparse ring (an antipodal circle), a dense crowd inside it."""
     rng = np.random.default_rng(7)

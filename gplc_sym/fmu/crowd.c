@@ -48,8 +48,11 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define ROW_CAPACITY (CROWD_RPP * (PAIR_CAPACITY + CROWD_M * CROWD_N))
 #define GROUP_ROWS (ROW_CAPACITY < 2048 ? ROW_CAPACITY : 2048)
 #define AROUND 25 /* the grid's cells around a cell (grid_around) */
-#define NEAR_CAPACITY (256 * (size_t)CROWD_N + 64) /* entries of the right-hand rule's near lists */
-#define NEAR_SKIN(reach) ((reach) / 16)                 /* how far an agent may move before they are rebuilt */
+/* The near lists (near_hold): entries, and how far an agent may move before they are listed anew */
+#define RULE_CAPACITY (256 * (size_t)CROWD_N + 64) /* the right-hand rule's, of radius its reach */
+#define RULE_SKIN(reach) ((reach) / 16)
+#define SEARCH_CAPACITY (64 * (size_t)CROWD_N + 64) /* the neighbour search's, of radius its sensing radius */
+#define SEARCH_SKIN(radius) ((radius) / 8)
 
 /* gplc_crowd_model's non-zero statuses; gplc_crowd_failure says what each means. */
 enum {
@@ -60,6 +63,14 @@ enum {
     CROWD_NOT_FINITE
 };
 
+/* Near lists (Verlet lists) of one query radius, kept in the work vector across evaluations
+   (near_hold). */
+typedef struct {
+    double *q, *radius; /* the positions and the radius they were listed at */
+    int *valid, *start, *item;
+    size_t capacity;
+} Near;
+
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
     double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
@@ -67,9 +78,9 @@ typedef struct {
     int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell;
     int *grid_around, *grid_around_count;
     uint64_t *grid_key;
-    double *near_q, *near_reach; /* the near lists' positions and reach when listed */
-    int *near_valid, *near_start, *near_item;
+    Near rule, search;
     int *nb_index, *nb_count, *nb_dropped;
+    double *nb_best;
     void *nb_work;
     size_t nb_bytes;
     int *pairs, *row_i, *row_j, *label, *uf, *agent_start, *agents, *row_start, *rows, *local, *cols;
@@ -100,6 +111,18 @@ static int hash_bits(void)
     return bits;
 }
 
+#if CROWD_DECENTRALIZED || (CROWD_L > 0 && CROWD_RIGHT_HAND)
+static void carve_near(Bump *b, Near *nl, size_t capacity)
+{
+    nl->q = take(b, NC, sizeof(double));
+    nl->radius = take(b, 1, sizeof(double));
+    nl->valid = take(b, 1, sizeof(int));
+    nl->start = take(b, CROWD_N + 1, sizeof(int));
+    nl->item = take(b, capacity, sizeof(int));
+    nl->capacity = capacity;
+}
+#endif
+
 /* Lay out (base NULL: only measure) the work of one evaluation; returns its bytes. */
 static size_t carve(Work *wk, unsigned char *base)
 {
@@ -122,16 +145,14 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->grid_around = take(&b, (size_t)AROUND * CROWD_N, sizeof(int));
     wk->grid_around_count = take(&b, CROWD_N, sizeof(int));
 #if CROWD_L > 0 && CROWD_RIGHT_HAND
-    wk->near_q = take(&b, NC, sizeof(double));
-    wk->near_reach = take(&b, 1, sizeof(double));
-    wk->near_valid = take(&b, 1, sizeof(int));
-    wk->near_start = take(&b, CROWD_N + 1, sizeof(int));
-    wk->near_item = take(&b, NEAR_CAPACITY, sizeof(int));
+    carve_near(&b, &wk->rule, RULE_CAPACITY);
 #endif
 #if CROWD_DECENTRALIZED
+    carve_near(&b, &wk->search, SEARCH_CAPACITY);
     wk->nb_index = take(&b, (size_t)CROWD_N * (CROWD_K > 0 ? CROWD_K : 1), sizeof(int));
     wk->nb_count = take(&b, CROWD_N, sizeof(int));
     wk->nb_dropped = take(&b, CROWD_N, sizeof(int));
+    wk->nb_best = take(&b, CROWD_K > 0 ? CROWD_K : 1, sizeof(double));
     wk->nb_bytes = gplc_nb_workspace_size(CROWD_N, CROWD_K);
     wk->nb_work = take(&b, wk->nb_bytes, 1);
 #else
@@ -197,7 +218,6 @@ static void sort_ints(int *v, int n)
     }
 }
 
-#if CROWD_RIGHT_HAND || !CROWD_DECENTRALIZED
 /* A uniform grid of cells of side h, a little over half the query radius r (a query scans 5 x 5
  * cells, 25/4 r^2 instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only
  * occupied cells cost time and memory: an agent that strays far from the crowd (a run that
@@ -318,6 +338,73 @@ static int grid_near(const Grid *g, Work *wk, const double *q, int a, double r, 
     return n;
 }
 
+#if CROWD_DECENTRALIZED || (CROWD_L > 0 && CROWD_RIGHT_HAND)
+/* Near lists (Verlet lists): per agent, the agents within radius + 2 skin, in index order,
+ * listed from the grid at some evaluation and kept, in the work vector, while no agent has moved
+ * a skin from where it was then (and the radius is the same). An agent within the radius now was
+ * within radius + 2 skin then (triangle inequality; the 1e-9 margins cover every rounding), so a
+ * list holds every agent within the radius of its agent, in index order: what the grid would
+ * give, filtered by the radius. Lists are listed anew every few steps, where each evaluation used
+ * to bin the agents and scan the cells around each. The work vector starts zeroed (FMI's
+ * allocateMemory), so the first evaluation lists; lists that exceed the capacity are not kept. */
+static int near_hold(const Near *nl, const double *q, double radius, double skin)
+{
+    double limit = skin * (1 - 1e-9);
+    int a;
+    if (!*nl->valid || *nl->radius != radius) {
+        return 0;
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        double dx = q[2 * a] - nl->q[2 * a], dy = q[2 * a + 1] - nl->q[2 * a + 1];
+        if (!(dx * dx + dy * dy <= limit * limit)) { /* NaN too: the grid reports it */
+            return 0;
+        }
+    }
+    return 1;
+}
+
+/* radius + 2 skin, and its margin: the lists' own radius. */
+static double near_listed(double radius, double skin)
+{
+    return (radius + 2 * skin) * (1 + 1e-9);
+}
+
+/* List every agent anew at q from the grid g (built here, for near_listed's radius, so that a
+ * caller whose lists do not fit can query it itself). *held: whether they fit the capacity (and
+ * are kept). Non-zero: a position is not finite. */
+static int near_list(Near *nl, Grid *g, Work *wk, const double *q, double radius, double skin, int *held)
+{
+    double listed = near_listed(radius, skin);
+    size_t used = 0;
+    int a, status = grid_build(g, wk, q, listed);
+    *held = 0;
+    *nl->valid = 0;
+    if (status) {
+        return status;
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        int n = grid_near(g, wk, q, a, listed, 0, wk->cand);
+        if (used + (size_t)n > nl->capacity) {
+            return 0;
+        }
+        sort_ints(wk->cand, n);
+        nl->start[a] = (int)used;
+        memcpy(nl->item + used, wk->cand, (size_t)n * sizeof(int));
+        used += (size_t)n;
+    }
+    nl->start[CROWD_N] = (int)used;
+    *nl->valid = *held = 1;
+    *nl->radius = radius;
+    memcpy(nl->q, q, NC * sizeof(double));
+    return 0;
+}
+
+/* The lists of `radius` at q: kept or listed anew; *held as near_list's. */
+static int near_update(Near *nl, Grid *g, Work *wk, const double *q, double radius, double skin, int *held)
+{
+    *held = near_hold(nl, q, radius, skin);
+    return *held ? 0 : near_list(nl, g, wk, q, radius, skin, held);
+}
 #endif
 
 /* crowd.py's _overlap: the rows' own arithmetic. */
@@ -369,79 +456,39 @@ static int weightless(const double *q, const double *qd, const double *v_pref, d
     return dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds || dx * dx + dy * dy > beyond * beyond;
 }
 
-/* Near lists (Verlet lists) of the right-hand rule: per agent, the agents within reach + 2 skin,
- * in index order, listed from the grid at some evaluation and kept, in the work vector, while no
- * agent has moved a skin from where it was then (and the reach is the same). An agent within
- * reach now was within reach + 2 skin then (triangle inequality; the 1e-9 margins cover every
- * rounding), so filtering a list by the reach gives exactly the grid's candidates, already in
- * index order: the sums are the same bits. The lists are rebuilt every few steps (skin = reach /
- * 16: 0.73 m for the default reach, nine steps of 0.05 s at 1.5 m/s), where each evaluation
- * used to bin the agents and scan 25 cells per agent. The work vector starts zeroed (FMI's
- * allocateMemory), so the first evaluation lists; one that does not fit NEAR_CAPACITY is used
- * once and not kept. */
-static int near_lists_hold(const double *q, const Work *wk, double reach)
-{
-    double limit = NEAR_SKIN(reach) * (1 - 1e-9);
-    int a;
-    if (!*wk->near_valid || *wk->near_reach != reach) {
-        return 0;
-    }
-    for (a = 0; a < CROWD_N; a++) {
-        double dx = q[2 * a] - wk->near_q[2 * a], dy = q[2 * a + 1] - wk->near_q[2 * a + 1];
-        if (!(dx * dx + dy * dy <= limit * limit)) { /* NaN too: the grid reports it */
-            return 0;
-        }
-    }
-    return 1;
-}
-
 /* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
 static int right_hand_weights(const double *p, const double *q, const double *qd, Work *wk, Sub *s)
 {
     Grid g;
-    double reach = 0, listed, r2;
-    int a, k, status, hold;
-    size_t used = 0;
+    double reach = 0, r2;
+    int a, k, status, held;
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
     r2 = reach * reach;
-    listed = (reach + 2 * NEAR_SKIN(reach)) * (1 + 1e-9);
-    hold = near_lists_hold(q, wk, reach);
-    if (!hold) {
-        status = grid_build(&g, wk, q, listed);
-        if (status) {
-            return status;
-        }
-        *wk->near_valid = 1;
-        *wk->near_reach = reach;
-        memcpy(wk->near_q, q, NC * sizeof(double));
+    status = near_update(&wk->rule, &g, wk, q, reach, RULE_SKIN(reach), &held);
+    if (status) {
+        return status;
     }
     for (a = 0; a < CROWD_N; a++) {
         const double *r = p + CROWD_P_BUFFER + 2 * a;
         const double *p_T = wk->p_T + 2 * a;
         double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
-        /* b_j's clip: nothing counts beyond |p_T - p| + l (the margin as weightless's) */
-        double beyond = (hypot(p_T[0] - q[2 * a], p_T[1] - q[2 * a + 1]) + clearance) * (1 + 1e-12);
+        /* b_j's clip: nothing counts beyond |p_T - p| + l (the margin as weightless's, far above
+           the rounding of sqrt, which is cheaper than hypot) */
+        double tx = p_T[0] - q[2 * a], ty = p_T[1] - q[2 * a + 1];
+        double beyond = (sqrt(tx * tx + ty * ty) + clearance) * (1 + 1e-12);
         const int *near;
         int n, m = 0;
-        if (hold) {
-            near = wk->near_item + wk->near_start[a];
-            n = wk->near_start[a + 1] - wk->near_start[a];
-        } else {
-            n = grid_near(&g, wk, q, a, listed, 0, wk->cand);
+        if (held) {
+            near = wk->rule.item + wk->rule.start[a];
+            n = wk->rule.start[a + 1] - wk->rule.start[a];
+        } else { /* lists too long to keep: the grid's candidates (near_list built it) */
+            n = grid_near(&g, wk, q, a, near_listed(reach, RULE_SKIN(reach)), 0, wk->cand);
             sort_ints(wk->cand, n);
-            if (*wk->near_valid && used + (size_t)n <= NEAR_CAPACITY) {
-                wk->near_start[a] = (int)used;
-                memcpy(wk->near_item + used, wk->cand, (size_t)n * sizeof(int));
-                used += (size_t)n;
-                wk->near_start[a + 1] = (int)used;
-            } else {
-                *wk->near_valid = 0;
-            }
             near = wk->cand;
         }
-        for (k = 0; k < n; k++) { /* the grid's candidates (grid_near), then weightless's cut */
+        for (k = 0; k < n; k++) { /* the agents within reach, then weightless's cut */
             int b = near[k];
             double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
             if (dx * dx + dy * dy <= r2 && !weightless(q, qd, wk->v_pref + 2 * a, beyond, a, b)) {
@@ -523,6 +570,37 @@ static int navigation(const double *p, double t, const double *q, const double *
 #if CROWD_DECENTRALIZED
 static const crowd_fn kernels[CROWD_K + 1] = CROWD_KERNELS;
 
+/* The K nearest agents within `radius` of every agent (neighbours.c): from the near lists
+ * (gplc_nb_select, the rows gplc_nb_search gives, bit for bit), or by gplc_nb_search itself when
+ * the lists do not fit or the radius is not a finite distance. */
+static int neighbours(const double *q, const double *r, double radius, Work *wk, long long *dropped)
+{
+    int overlap = CROWD_NORM ? GPLC_NB_NORM : GPLC_NB_COMPONENT, a, held = 0, status;
+    Grid g;
+    if (radius >= 0 && radius < HUGE_VAL) {
+        status = near_update(&wk->search, &g, wk, q, radius, SEARCH_SKIN(radius), &held);
+        if (status) {
+            return status;
+        }
+    }
+    if (!held) {
+        status = gplc_nb_search(CROWD_N, q, r, overlap, CROWD_K, radius, 0.0, wk->nb_work, wk->nb_bytes,
+                                wk->nb_index, wk->nb_count, wk->nb_dropped, dropped);
+        return status == GPLC_NB_OK ? 0 : CROWD_SEARCH_FAILED;
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        const int *near = wk->search.item + wk->search.start[a];
+        status = gplc_nb_select(CROWD_N, q, r, overlap, CROWD_K, radius, a, near,
+                                wk->search.start[a + 1] - wk->search.start[a], wk->nb_best,
+                                wk->nb_index + (size_t)a * CROWD_K, wk->nb_count + a, wk->nb_dropped + a);
+        if (status != GPLC_NB_OK) {
+            return CROWD_SEARCH_FAILED;
+        }
+        *dropped += wk->nb_dropped[a];
+    }
+    return 0;
+}
+
 /* Every agent's own KKT step on its overlapping neighbours (crowd.py's _decentralized). */
 static int decentralized(const double *p, const double *q, const double *qd, Work *wk, Sub *s, double *counts)
 {
@@ -533,10 +611,9 @@ static int decentralized(const double *p, const double *q, const double *qd, Wor
 #if CROWD_SENSING
     radius = fmin(p[CROWD_P_SENSING_RADIUS], radius);
 #endif
-    status = gplc_nb_search(CROWD_N, q, r, CROWD_NORM ? GPLC_NB_NORM : GPLC_NB_COMPONENT, CROWD_K, radius, 0.0,
-                            wk->nb_work, wk->nb_bytes, wk->nb_index, wk->nb_count, wk->nb_dropped, &dropped);
-    if (status != GPLC_NB_OK) {
-        return CROWD_SEARCH_FAILED;
+    status = neighbours(q, r, radius, wk, &dropped);
+    if (status) {
+        return status;
     }
     for (a = 0; a < CROWD_N; a++) {
         int *slot = wk->cand, m = 0, o;

@@ -316,6 +316,41 @@ static void gplc_nb_consider(gplc_nb_state *st, int b)
     row[j] = b;
 }
 
+/* s * s, +inf for an unlimited sensing radius. */
+static double gplc_nb_s2(double sensing_radius)
+{
+    return (sensing_radius >= 0.0 && sensing_radius < HUGE_VAL) ? sensing_radius * sensing_radius : HUGE_VAL;
+}
+
+/* Start agent a's list, written to row (k ints). */
+static void gplc_nb_begin(gplc_nb_state *st, int a, int *row)
+{
+    st->a = a;
+    st->count = 0;
+    st->seen = 0;
+    st->xa = st->position[2 * a];
+    st->ya = st->position[2 * a + 1];
+    st->rax = st->half_size[2 * a];
+    st->ray = st->half_size[2 * a + 1];
+    st->row = row;
+}
+
+/* Close agent a's list once every candidate was offered: pad the row with -1, write its count
+   and (when asked) its dropped count; returns the dropped count. */
+static int gplc_nb_finish(gplc_nb_state *st, int *count, int *dropped)
+{
+    int j, taken_overlapping = 0;
+    for (j = 0; j < st->count; j++) {
+        int b = st->row[j];
+        double dx = st->xa - st->position[2 * b], dy = st->ya - st->position[2 * b + 1];
+        taken_overlapping += gplc_nb_overlaps(st, b, dx, dy, dx * dx + dy * dy);
+    }
+    for (j = st->count; j < st->k; j++) st->row[j] = -1;
+    *count = st->count;
+    if (dropped != NULL) *dropped = st->seen - taken_overlapping;
+    return st->seen - taken_overlapping;
+}
+
 static void gplc_nb_cell(gplc_nb_state *st, long long cx, long long cy)
 {
     int c = gplc_nb_find(&st->w, cx, cy), i;
@@ -399,7 +434,7 @@ int gplc_nb_search(int n, const double *position, const double *half_size, int o
     st.half_size = half_size;
     st.overlap = overlap;
     st.k = k;
-    st.s2 = (sensing_radius >= 0.0 && sensing_radius < HUGE_VAL) ? sensing_radius * sensing_radius : HUGE_VAL;
+    st.s2 = gplc_nb_s2(sensing_radius);
     rmax_x = gplc_nb_max_half(n, half_size, 0);
     rmax_y = gplc_nb_max_half(n, half_size, 1);
 
@@ -407,15 +442,7 @@ int gplc_nb_search(int n, const double *position, const double *half_size, int o
         int a = st.w.order[i];
         long long cx, cy, R;
         double tx, ty;
-        int j, taken_overlapping = 0;
-        st.a = a;
-        st.count = 0;
-        st.seen = 0;
-        st.xa = position[2 * a];
-        st.ya = position[2 * a + 1];
-        st.rax = half_size[2 * a];
-        st.ray = half_size[2 * a + 1];
-        st.row = neighbour != NULL ? neighbour + (size_t)a * (size_t)k : NULL;
+        gplc_nb_begin(&st, a, neighbour != NULL ? neighbour + (size_t)a * (size_t)k : NULL);
         tx = (st.xa - st.g.x0) * st.g.inv;
         ty = (st.ya - st.g.y0) * st.g.inv;
         cx = (long long)tx;
@@ -445,17 +472,33 @@ int gplc_nb_search(int n, const double *position, const double *half_size, int o
                 overlaps = !(beyond || (bx >= st.rax + rmax_x && by >= st.ray + rmax_y));
             if (listed && !overlaps) break;
         }
-        for (j = 0; j < st.count; j++) {
-            int bj = st.row[j];
-            double dx = st.xa - position[2 * bj], dy = st.ya - position[2 * bj + 1];
-            taken_overlapping += gplc_nb_overlaps(&st, bj, dx, dy, dx * dx + dy * dy);
-        }
-        for (j = st.count; j < k; j++) st.row[j] = -1;
-        count[a] = st.count;
-        if (dropped != NULL) dropped[a] = st.seen - taken_overlapping;
-        total += st.seen - taken_overlapping;
+        total += gplc_nb_finish(&st, count + a, dropped != NULL ? dropped + a : NULL);
     }
     if (dropped_total != NULL) *dropped_total = total;
+    return GPLC_NB_OK;
+}
+
+int gplc_nb_select(int n, const double *position, const double *half_size, int overlap, int k,
+                   double sensing_radius, int a, const int *candidate, int m, double *best_d2,
+                   int *neighbour, int *count, int *dropped)
+{
+    gplc_nb_state st;
+    int j;
+    if (n < 0 || a < 0 || a >= n || k < 0 || m < 0 || sensing_radius != sensing_radius
+        || (overlap != GPLC_NB_NORM && overlap != GPLC_NB_COMPONENT) || position == NULL || half_size == NULL
+        || (m > 0 && candidate == NULL) || (k > 0 && (neighbour == NULL || best_d2 == NULL)) || count == NULL)
+        return GPLC_NB_BAD_INPUT;
+    for (j = 0; j < m; j++)
+        if (candidate[j] < 0 || candidate[j] >= n) return GPLC_NB_BAD_INPUT;
+    st.position = position;
+    st.half_size = half_size;
+    st.overlap = overlap;
+    st.k = k;
+    st.s2 = gplc_nb_s2(sensing_radius);
+    st.w.best_d2 = best_d2;
+    gplc_nb_begin(&st, a, neighbour);
+    for (j = 0; j < m; j++) gplc_nb_consider(&st, candidate[j]);
+    gplc_nb_finish(&st, count, dropped);
     return GPLC_NB_OK;
 }
 

@@ -70,6 +70,15 @@ int gplc_nb_search(int n, const double *position, const double *half_size, int o
                    double sensing_radius, double cell_size, void *work, size_t work_bytes,
                    int *neighbour, int *count, int *dropped, long long *dropped_total);
 
+/* Agent a's row alone, from a list of candidates: every agent within the sensing radius of a
+   (in any order, each at most once, a itself allowed, others beyond the radius allowed), e.g. a
+   Verlet list kept across calls. Writes neighbour[0 .. k), *count and (when not NULL) *dropped
+   exactly as gplc_nb_search writes agent a's row, count and dropped (the k smallest (d2, b),
+   whatever the order they are offered in). best_d2: k doubles of scratch. */
+int gplc_nb_select(int n, const double *position, const double *half_size, int overlap, int k,
+                   double sensing_radius, int a, const int *candidate, int m, double *best_d2,
+                   int *neighbour, int *count, int *dropped);
+
 /* The cell size gplc_nb_search chooses when given cell_size <= 0, written to *cell_size; the
    arguments are gplc_nb_search's (the workspace may be sized for k = 0). */
 int gplc_nb_cell_size(int n, const double *position, const double *half_size, int overlap, int k,
