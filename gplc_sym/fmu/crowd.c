@@ -3,9 +3,10 @@
  *
  * One evaluation, O(N) for bounded density (crowd.py's module docstring has the argument):
  *   1. navigation: `preferred` per agent; with the right-hand rule the weights of the agents
- *      within reach (a uniform grid, candidates summed in index order), then `navigation`;
- *   2. decentralized: the K nearest candidates of every agent (neighbours.c), the overlapping
- *      ones in index order as the m slots of kernel_m, the per-agent KKT step;
+ *      within reach (near lists from a uniform grid, candidates summed in index order), then
+ *      `navigation`;
+ *   2. decentralized: the K nearest candidates of every agent (neighbours.c, from near lists),
+ *      the overlapping ones in index order as the m slots of kernel_m, the per-agent KKT step;
  *      centralized: the overlapping pairs i < j (the grid), their active rows (`pair_rows`),
  *      the agents' obstacle rows (`obstacle_rows`), the groups they join (groups.c) and one
  *      KKT step per group (groups.c);
@@ -50,9 +51,9 @@ typedef int (*crowd_work_fn)(casadi_int *sz_arg, casadi_int *sz_res, casadi_int 
 #define AROUND 25 /* the grid's cells around a cell (grid_around) */
 /* The near lists (near_hold): entries, and how far an agent may move before they are listed anew */
 #define RULE_CAPACITY (256 * (size_t)CROWD_N + 64) /* the right-hand rule's, of radius its reach */
-#define RULE_SKIN(reach) ((reach) / 16)
+#define RULE_SKIN(reach) ((reach) / 16)             /* 0.73 m for 11.7 m: 9 steps of 0.05 s at 1.5 m/s */
 #define SEARCH_CAPACITY (64 * (size_t)CROWD_N + 64) /* the neighbour search's, of radius its sensing radius */
-#define SEARCH_SKIN(radius) ((radius) / 8)
+#define SEARCH_SKIN(radius) ((radius) / 8)          /* 0.225 m for 0.9 m buffers: 3 steps */
 
 /* gplc_crowd_model's non-zero statuses; gplc_crowd_failure says what each means. */
 enum {
