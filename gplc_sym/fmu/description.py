@@ -23,8 +23,10 @@ Choices that importers and checkers insist on:
 
 from __future__ import annotations
 
+import itertools
 import math
 import re
+from collections.abc import Iterator
 from dataclasses import dataclass
 
 from .contract import STEP_NAME, ModelInfo, Variable, check_info, derivative_name
@@ -56,9 +58,28 @@ def model_description(info: ModelInfo, guid: str, *, step: float = 0.005, stop_t
 
 def checked_description(info: ModelInfo, guid: str, step: float, stop_time: float | None) -> str:
     """model_description of an `info` already checked (package.fmu_files checks it once: the
-    check walks every variable, 0.25 s at 10 000 agents)."""
-    units = sorted({v.unit for v in _all_variables(info) if v.unit is not None} | _step_unit(info))
-    lines = [
+    check walks every variable, 0.1 s at 10 000 agents)."""
+    return "".join(description_chunks(info, guid, step, stop_time))
+
+
+CHUNK_LINES = 8192
+"""Elements per piece of description_chunks (about 1 MB of a crowd's description)."""
+
+
+def description_chunks(info: ModelInfo, guid: str, step: float, stop_time: float | None) -> Iterator[str]:
+    """checked_description in consecutive pieces: a 10 000-agent description (70 MB) is
+    encoded and deflated into the archive piece by piece, never as one string, in half the
+    time (the pieces stay in the processor's cache)."""
+    lines = _lines(info, guid, step, stop_time)
+    for first in range(0, len(lines), CHUNK_LINES):
+        yield "\n".join(lines[first:first + CHUNK_LINES]) + "\n"
+
+
+def _lines(info: ModelInfo, guid: str, step: float, stop_time: float | None) -> list[str]:
+    """The description's lines (a ScalarVariable's three as one)."""
+    units = sorted({v.unit for v in _all_variables(info)} - {None} | _step_unit(info))
+    return [
+        '<?xml version="1.0" encoding="UTF-8"?>',
         _open(0, "fmiModelDescription", {
             "fmiVersion": "2.0",
             "modelName": info.identifier,
@@ -76,12 +97,12 @@ def checked_description(info: ModelInfo, guid: str, step: float, stop_time: floa
         *_model_structure(info),
         "</fmiModelDescription>",
     ]
-    return '<?xml version="1.0" encoding="UTF-8"?>\n' + "\n".join(lines) + "\n"
 
 
 _ESCAPES = str.maketrans({"&": "&amp;", "<": "&lt;", ">": "&gt;", '"': "&quot;", "\r": "&#13;", "\n": "&#10;",
                           "\t": "&#09;"})
-_SPECIAL = re.compile('[&<>"\r\n\t]')
+_SPECIALS = '&<>"\r\n\t'
+_SPECIAL = re.compile(f"[{_SPECIALS}]")
 _INDENT = "  "
 
 
@@ -163,37 +184,56 @@ def _real(value: float) -> str:
 
 
 def _model_variables(info: ModelInfo, step: float) -> list[str]:
-    """Every ScalarVariable, three lines each, in value-reference order (written line by line:
-    a 10 000-agent model has 260 000 of them)."""
-    lines: list[str] = []
-    close = f"{_INDENT * 2}</ScalarVariable>"
-
-    def add(variable: Variable, attributes: str, real: str) -> None:
-        described = f' description="{_escaped(variable.description)}"' if variable.description else ""
-        unit = f' unit="{_escaped(variable.unit)}"' if variable.unit is not None else ""
-        lines.append(f'{_INDENT * 2}<ScalarVariable name="{_escaped(variable.name)}" '
-                     f'valueReference="{len(lines) // 3}"{described}{attributes}>')
-        lines.append(f"{_INDENT * 3}<Real{real}{unit} />")
-        lines.append(close)
-
+    """Every ScalarVariable in value-reference order, one text of three lines each, written
+    block by block from the variables' columns (a 10 000-agent model has 260 000 of them)."""
     parameter = _attributes({"causality": "parameter", "variability": "fixed", "initial": "exact"})
     output = _attributes({"causality": "output", "variability": "continuous", "initial": "calculated"})
     local = _attributes({"causality": "local", "variability": "continuous", "initial": "calculated"})
-    for p in info.parameters:
-        add(p, parameter, f' start="{_real(p.start)}"')
-    if info.kind == "cs":
-        add(Variable(STEP_NAME, "fixed RK4 substep of the FMU's integration", "s", step),
-            parameter, f' start="{_real(step)}"')
-    for x in info.states:
-        add(x, output, "")
-    for x, index in zip(info.states, _indices(info)["states"]):
-        add(Variable(derivative_name(x), f"time derivative of {x.name}"), local, f' derivative="{index}"')
     inputs = _attributes({"causality": "input", "variability": "continuous"})
-    for u in info.inputs:
-        add(u, inputs, f' start="{_real(u.start)}"')
-    for y in info.outputs:
-        add(y, output, "")
+    step_variable = (Variable(STEP_NAME, "fixed RK4 substep of the FMU's integration", "s", step),) \
+        if info.kind == "cs" else ()
+    parameters, states = info.parameters + step_variable, info.states
+    derivatives = ([derivative_name(x) for x in states], [f"time derivative of {x.name}" for x in states],
+                   [None] * len(states))
+    blocks = ((_columns(parameters), parameter, _starts(parameters)),
+              (_columns(states), output, None),
+              (derivatives, local, [f' derivative="{index}"' for index in _indices(info)["states"]]),
+              (_columns(info.inputs), inputs, _starts(info.inputs)),
+              (_columns(info.outputs), output, None))
+    lines: list[str] = []
+    for (names, descriptions, units), attributes, reals in blocks:
+        lines += _scalars(len(lines), names, descriptions, units, attributes, reals)
     return lines
+
+
+def _columns(variables: tuple[Variable, ...]) -> tuple[list[str], list[str], list[str | None]]:
+    return [v.name for v in variables], [v.description for v in variables], [v.unit for v in variables]
+
+
+def _starts(variables: tuple[Variable, ...]) -> list[str]:
+    return [f' start="{float(v.start)!r}"' for v in variables]  # _real's text
+
+
+def _scalars(first: int, names: list[str], descriptions: list[str], units: list[str | None], attributes: str,
+             reals: list[str] | None) -> list[str]:
+    """ScalarVariables of value references first, first + 1, ...: the element, its Real
+    (with `reals`, e.g. its start, and its unit), the closing tag."""
+    names, descriptions = _all_escaped(names), _all_escaped(descriptions)
+    described = [f' description="{d}"' if d else "" for d in descriptions]
+    unit = {u: "" if u is None else f' unit="{_escaped(u)}"' for u in set(units)}
+    head, real, close = f"{_INDENT * 2}<ScalarVariable name=", f"{_INDENT * 3}<Real", f"{_INDENT * 2}</ScalarVariable>"
+    reals = reals or itertools.repeat("")
+    return [f'{head}"{name}" valueReference="{vr}"{d}{attributes}>\n{real}{r}{unit[u]} />\n{close}'
+            for vr, name, d, u, r in zip(itertools.count(first), names, described, units, reals)]
+
+
+def _all_escaped(texts: list[str]) -> list[str]:
+    """_escaped of each text; one scan per special character over them all when none needs it
+    (the usual case; str's find is several times faster than the regular expression)."""
+    joined = "".join(filter(None, texts))
+    if not any(character in joined for character in _SPECIALS):
+        return texts
+    return [_escaped(text) if text else text for text in texts]
 
 
 def _indices(info: ModelInfo) -> dict[str, list[int]]:
@@ -215,15 +255,13 @@ def _model_structure(info: ModelInfo) -> list[str]:
     another FMU's input sees no direct feedthrough (no false algebraic loop)."""
     indices = _indices(info)
     states, derivatives, outputs = indices["states"], indices["derivatives"], indices["outputs"]
-    state_set = set(states)
-    groups = []
-    for tag, unknowns in (("Outputs", states + outputs), ("Derivatives", derivatives),
-                          ("InitialUnknowns", sorted(states + derivatives + outputs))):
-        if unknowns:
-            own = tag == "Outputs"
-            groups += _block(2, tag, [
-                f'{_INDENT * 3}<Unknown index="{index}" dependencies="{index}" />' if own and index in state_set
-                else f'{_INDENT * 3}<Unknown index="{index}" />' for index in unknowns])
+    unknown, groups = f"{_INDENT * 3}<Unknown index=", []
+    own = [f'{unknown}"{index}" dependencies="{index}" />' for index in states]  # states come before outputs
+    for tag, lines, unknowns in (("Outputs", own, outputs), ("Derivatives", [], derivatives),
+                                 ("InitialUnknowns", [], sorted(states + derivatives + outputs))):
+        lines = lines + [f'{unknown}"{index}" />' for index in unknowns]
+        if lines:
+            groups += _block(2, tag, lines)
     return _block(1, "ModelStructure", groups)
 
 

@@ -113,7 +113,7 @@ def controller_only(law: Law, identifier: str, generator: str) -> tuple[ModelInf
     y = _law_outputs(f_c, f, active, regularized, dropped, lam, g)
     function = _model_function(identifier, [p, t, x, u, *w], [ca.MX(0, 1), y, ca.MX(0, 1)], noisy=bool(w))
     params += step_parameter
-    measured = [names.coordinate(i) for i in range(n)] + [names.velocity(i) for i in range(n)]
+    measured = names.coordinates(range(n)) + names.velocities(range(n))
     info = ModelInfo(
         identifier=identifier, kind="controller",
         description=_describe(law, "the controller alone: measured states in, forces out"),
@@ -160,7 +160,7 @@ def plant(law: Law, identifier: str, generator: str) -> tuple[ModelInfo, ca.Func
         identifier=identifier, kind="cs", description=_describe(law, "the plant alone: control forces in"),
         parameters=tuple(params + initial), positive=_positive(law, own),
         states=tuple(names.states(n)), state_start=tuple(range(len(params), len(params) + 2 * n)) + (-1,),
-        inputs=tuple(names.forces(n) if law.is_agents else [names.control_force(i) for i in range(n)]), outputs=(),
+        inputs=tuple(names.forces(n) if law.is_agents else names.control_forces(range(n))), outputs=(),
         n_event_indicators=0, generator=generator)
     return info, function
 
@@ -182,7 +182,7 @@ def crowd(law: Law, kind: str, identifier: str, generator: str) -> tuple[ModelIn
                   outputs=outputs, n_event_indicators=0, generator=generator, driver="crowd",
                   driver_config=_crowd_config(law, kind, identifier, functions))
     if kind == "controller":
-        measured = [names.coordinate(i) for i in range(n)] + [names.velocity(i) for i in range(n)]
+        measured = names.coordinates(range(n)) + names.velocities(range(n))
         info = ModelInfo(description=_describe(law, "the controller alone: measured states in, forces out"),
                          states=(), state_start=(), inputs=tuple(measured), **common)
     else:

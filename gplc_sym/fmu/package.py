@@ -2,25 +2,32 @@
 
 Everything happens in a scratch directory; the .fmu appears atomically (written next to its
 target, then renamed), so a failed or interrupted build never leaves half an FMU behind.
-The FMU is a pure function of its inputs: fixed zip timestamps and permissions, sorted
-entries, a GUID derived from the content, so building twice gives the same bytes.
+The FMU is a pure function of its inputs: fixed zip timestamps, permissions, compression
+levels and order of entries, a GUID derived from the content, so building twice gives the same
+bytes.
 
 The binary is built by the `sources/build.sh` shipped inside the FMU, so that script is
-exercised by every build and an FMU can always be rebuilt from its sources/ alone.
+exercised by every build and an FMU can always be rebuilt from its sources/ alone. The
+compiler needs sources/ only (config.h carries the GUID), so it runs in the background while
+modelDescription.xml (70 MB for 10 000 agents) is written and the text files are compressed into
+the archive; the library is added last.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import hashlib
 import os
 import re
 import shlex
 import shutil
+import signal
 import subprocess
 import tempfile
 import uuid
 import zipfile
-from collections.abc import Sequence
+from collections.abc import Callable, Iterable, Iterator, Sequence
+from contextlib import contextmanager
 from pathlib import Path
 
 import casadi as ca
@@ -28,8 +35,8 @@ import fmpy
 import numpy as np
 
 from ..codegen import generate_bundle
-from .contract import ModelInfo, check_function, check_info, densified, model_name, variable_names
-from .description import check_stop_time, checked_description, source_files
+from .contract import ModelInfo, Variable, check_function, check_info, densified, model_name, variable_names
+from .description import check_stop_time, checked_description, description_chunks, source_files
 
 HERE = Path(__file__).resolve().parent
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
@@ -39,6 +46,9 @@ DRIVER_HEADERS = {"": (), "crowd": ("crowd.h", "neighbours.h", "groups.h")}
 PLATFORM = "linux64"
 KIND_MACRO = {"cs": "MODEL_KIND_CS", "me": "MODEL_KIND_ME", "controller": "MODEL_KIND_CONTROLLER"}
 _ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+# Deflate level 6 (zlib's default) for every entry but modelDescription.xml, the one that grows
+# with N: at level 1 the 70 MB of 10 000 agents deflate in a third of the time, 8 % larger (3.0 MB).
+_ZIP_LEVEL, _DESCRIPTION_LEVEL = 6, 1
 NAME_FIELDS = 3  # model.h's MODEL_NAME_FIELDS
 
 # -std=c99: the C the product promises. -O2 -fPIC -shared: a loadable, optimized library.
@@ -75,40 +85,62 @@ def fmi_include_dir() -> Path:
     return Path(fmpy.__file__).resolve().parent / "c-code"
 
 
+@dataclasses.dataclass(frozen=True)
+class Sources:
+    """All of an FMU but its modelDescription.xml: the text of sources/ by file name (config.h
+    with the GUID among them) and the GUID, from which the description follows."""
+
+    guid: str
+    files: dict[str, str]
+
+
 def build_fmu(info: ModelInfo, functions: Sequence[ca.Function], out: Path, *, cc: str = "cc",
-              step: float = 0.005, stop_time: float | None = None, files: dict[str, str] | None = None) -> Path:
+              step: float = 0.005, stop_time: float | None = None, sources: Sources | None = None) -> Path:
     """Build `out` (an .fmu) for `info`; return its path.
 
     functions: the CasADi Functions of the bundle; exactly one is `<identifier>_model`
     (contract.py), its outputs densified here. step: default RK4 substep of a "cs" model
     (the `step` parameter; SPEC section 3's 0.005 s unless given). stop_time: the
-    DefaultExperiment's stopTime (e.g. a scenario's duration); None leaves it out. files: what
-    fmu_files(info, functions, step, stop_time) returned, when the caller has it already.
+    DefaultExperiment's stopTime (e.g. a scenario's duration); None leaves it out. sources:
+    what fmu_sources(info, functions, step=step, stop_time=stop_time) returned, when the caller
+    has it already. The archive holds modelDescription.xml and sources/ (sorted), then the library.
     """
-    files = files or fmu_files(info, functions, step=step, stop_time=stop_time)
+    sources = sources or fmu_sources(info, functions, step=step, stop_time=stop_time)
     out = Path(out)
     with tempfile.TemporaryDirectory(prefix="gplc-fmu-") as scratch:
         root = Path(scratch) / "fmu"
         (root / "sources").mkdir(parents=True)
-        for name, text in files.items():
-            (root / name).write_text(text, encoding="utf-8")
-        library = _compile(root, info.identifier, cc)
-        _check_exports(library)
-        _write_zip(root, out)
+        for name, text in sources.files.items():
+            (root / "sources" / name).write_text(text, encoding="utf-8")
+        with _compiling(root, info.identifier, cc) as compiled, _archive(out) as archive:
+            _add(archive, "modelDescription.xml", description_chunks(info, sources.guid, step, stop_time),
+                 level=_DESCRIPTION_LEVEL)
+            for name in sorted(sources.files):
+                _add(archive, f"sources/{name}", [sources.files[name]], executable=name == "build.sh")
+            library = compiled()
+            _check_exports(library)
+            _add(archive, library.relative_to(root).as_posix(), [library.read_bytes()], executable=True)
     return out
 
 
-def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005,
-              stop_time: float | None = None) -> dict[str, str]:
-    """Every text file of the FMU by its path in the archive: modelDescription.xml, sources/*."""
+def fmu_sources(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005,
+                stop_time: float | None = None) -> Sources:
+    """sources/ of the FMU and its GUID, once info, step and stop_time have passed every check."""
     check_info(info, step)
     check_stop_time(info, stop_time)
     functions = _model_functions(info, functions)
     sources = _sources(info, functions)
     guid = _guid(info, step, stop_time, sources)
     sources["config.h"] = _config_h(info, guid, step)
-    return {"modelDescription.xml": checked_description(info, guid, step, stop_time),
-            **{f"sources/{name}": text for name, text in sources.items()}}
+    return Sources(guid, sources)
+
+
+def fmu_files(info: ModelInfo, functions: Sequence[ca.Function], *, step: float = 0.005,
+              stop_time: float | None = None) -> dict[str, str]:
+    """Every text file of the FMU by its path in the archive: modelDescription.xml, sources/*."""
+    sources = fmu_sources(info, functions, step=step, stop_time=stop_time)
+    return {"modelDescription.xml": checked_description(info, sources.guid, step, stop_time),
+            **{f"sources/{name}": text for name, text in sources.files.items()}}
 
 
 def _model_functions(info: ModelInfo, functions: Sequence[ca.Function]) -> list[ca.Function]:
@@ -147,10 +179,30 @@ def _sources(info: ModelInfo, functions: Sequence[ca.Function]) -> dict[str, str
 def _guid(info: ModelInfo, step: float, stop_time: float | None, sources: dict[str, str]) -> str:
     """A GUID that changes whenever anything the FMU is made of changes, and only then."""
     digest = hashlib.sha256()
-    digest.update(repr((info, step, stop_time)).encode())  # a frozen dataclass's repr is all its fields
+    for chunk in _fingerprint(info, step, stop_time):
+        digest.update(chunk)
     for name in sorted(sources):
         digest.update(f"\0{name}\0{sources[name]}".encode())
     return "{" + str(uuid.uuid5(uuid.NAMESPACE_URL, "gplc-sym:" + digest.hexdigest())) + "}"
+
+
+def _fingerprint(info: ModelInfo, step: float, stop_time: float | None) -> Iterator[bytes]:
+    """Every field of `info` by name, then step and stop_time, as bytes that tell any two
+    apart: the repr of plain values (str, int, float, None, tuples); a tuple of Variables as
+    the repr of its length and units, then its names and its descriptions (each: their lengths
+    as 8-byte integers, then their text), then its starts' doubles. Column by column: 0.08 s
+    for the 260 000 Variables of 10 000 agents, where their repr took 0.3 s."""
+    for field in dataclasses.fields(info):
+        value = getattr(info, field.name)
+        if isinstance(value, tuple) and value and isinstance(value[0], Variable):
+            yield repr((field.name, len(value), [v.unit for v in value])).encode()
+            for texts in ([v.name for v in value], [v.description or "" for v in value]):
+                yield np.fromiter(map(len, texts), dtype=np.int64, count=len(texts)).tobytes()
+                yield "".join(texts).encode()
+            yield np.array([v.start for v in value], dtype=np.float64).tobytes()
+        else:
+            yield repr((field.name, value)).encode()
+    yield repr((step, stop_time)).encode()
 
 
 def _c_string(text: str) -> str:
@@ -171,14 +223,16 @@ def _c_runs(declaration: str, runs: list[str]) -> str:
 
 
 def _real_runs(values: Sequence[float]) -> list[str]:
-    """{value, count} of each stretch of equal values (equal as written: 0.0 and -0.0 differ)."""
-    runs: list[list] = []
-    for text in (repr(float(v)) for v in values):
-        if runs and runs[-1][0] == text:
-            runs[-1][1] += 1
-        else:
-            runs.append([text, 1])
-    return [f"{{{text}, {count}}}" for text, count in runs]
+    """{value, count} of each stretch of equal values (equal as written: 0.0 and -0.0 differ).
+    Found on the doubles' bits, which are equal exactly when their reprs are (the values are
+    finite, contract.check_info), so only each run's first value is written out."""
+    values = np.asarray(values, dtype=np.float64)
+    if len(values) == 0:
+        return []
+    bits = values.view(np.int64)
+    firsts = np.flatnonzero(np.concatenate([[True], bits[1:] != bits[:-1]]))
+    counts = np.diff(np.append(firsts, len(values)))
+    return [f"{{{float(values[i])!r}, {count}}}" for i, count in zip(firsts.tolist(), counts.tolist())]
 
 
 def _progressions(points: np.ndarray) -> list[tuple[list[int], list[int], int]]:
@@ -215,9 +269,7 @@ def _name_runs(names: Sequence[str]) -> list[str]:
     """model_variable_name (model.h): the names grouped by their pattern (each counted number
     replaced by \\001, the first NAME_FIELDS of them), each group cut into runs along which the
     value reference and every number advance in steps."""
-    patterns, counts, numbers = _patterns(names)
-    counts = np.array(counts, dtype=np.int64)
-    values = np.array(numbers, dtype=str).astype(np.int64) if numbers else np.zeros(0, np.int64)
+    patterns, counts, values = _patterns(names)
     start = np.concatenate([[0], np.cumsum(counts)[:-1]]).astype(np.int64)
     ids: dict[str, int] = {}
     group = np.array([ids.setdefault(p, len(ids)) for p in patterns], dtype=np.int64)
@@ -232,19 +284,45 @@ def _name_runs(names: Sequence[str]) -> list[str]:
     return [text for _, text in sorted(runs)]
 
 
-def _patterns(names: Sequence[str]) -> tuple[list[str], list[int], list[str]]:
+def _patterns(names: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
     """Each name's pattern, how many numbers it counts, and all counted numbers in order
-    (_name_runs). All names at once through one regular expression pass when every number
-    counts (the 260 000 names of 10 000 agents); name by name otherwise."""
+    (_name_runs): all names at once when every number counts (the 260 000 names of 10 000
+    agents), name by name otherwise."""
+    return _patterns_at_once(names) or _patterns_one_by_one(names)
+
+
+def _patterns_at_once(names: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray] | None:
+    """_patterns of all names on their UTF-8 bytes with numpy (0.09 s for the 260 000 names of
+    10 000 agents, where the regular expressions' two passes took 0.2 s); None unless every
+    number counts: at most NAME_FIELDS per name, each a _FIELD, and no name holds a newline or
+    \001. An ASCII digit's byte occurs in UTF-8 only as that digit."""
     joined = "\n".join(names)
-    found = _NUMBER.findall(joined)
-    if joined.count("\n") == len(names) - 1 and all(_FIELD.fullmatch(n) for n in set(found)):
-        patterns = _NUMBER.sub("\001", joined).split("\n")
-        counts = [p.count("\001") for p in patterns]
-        if "\001" not in joined and max(counts, default=0) <= NAME_FIELDS:
-            return patterns, counts, found
+    if not names or "\001" in joined or joined.count("\n") != len(names) - 1:
+        return None
+    text = np.frombuffer(joined.encode(), dtype=np.uint8)
+    digit = (text >= ord("0")) & (text <= ord("9"))
+    begin = np.flatnonzero(digit & ~np.concatenate([[False], digit[:-1]]))
+    length = np.flatnonzero(digit & ~np.concatenate([digit[1:], [False]])) + 1 - begin
+    if ((length > 9) | ((text[begin] == ord("0")) & (length > 1))).any():  # not a _FIELD
+        return None
+    counts = np.bincount(np.searchsorted(np.flatnonzero(text == ord("\n")), begin), minlength=len(names))
+    if counts.max() > NAME_FIELDS:
+        return None
+    values = np.zeros(len(begin), dtype=np.int64)
+    for k in range(int(length.max(initial=0))):  # the numbers' digits, most significant first
+        more = length > k
+        values[more] = 10 * values[more] + text[begin[more] + k] - ord("0")
+    kept = ~digit
+    kept[begin] = True
+    pattern = text.copy()
+    pattern[begin] = 1
+    return pattern[kept].tobytes().decode().split("\n"), counts, values
+
+
+def _patterns_one_by_one(names: Sequence[str]) -> tuple[list[str], np.ndarray, np.ndarray]:
+    """_patterns of any names: numbers beyond the fields, or with a leading zero, stay as written."""
     patterns, counts, numbers = [], [], []
-    for name in names:  # numbers beyond the fields, or with a leading zero, stay as written
+    for name in names:
         pieces, counted = _NUMBER.split(name), []
         for k, number in enumerate(_NUMBER.findall(name)):
             field = len(counted) < NAME_FIELDS and _FIELD.fullmatch(number) is not None
@@ -253,7 +331,7 @@ def _patterns(names: Sequence[str]) -> tuple[list[str], list[int], list[str]]:
         patterns.append("".join(pieces))
         counts.append(len(counted))
         numbers += counted
-    return patterns, counts, numbers
+    return patterns, np.array(counts, dtype=np.int64), np.array([int(n) for n in numbers], dtype=np.int64)
 
 
 def _config_h(info: ModelInfo, guid: str, step: float) -> str:
@@ -323,16 +401,44 @@ def _build_script(info: ModelInfo) -> str:
     )
 
 
-def _compile(root: Path, identifier: str, cc: str) -> Path:
-    """Run sources/build.sh with `cc`; return the library or raise with the compiler's output."""
-    env = {**os.environ, "CC": cc}
-    result = subprocess.run(["sh", str(root / "sources" / "build.sh")], env=env,
-                            capture_output=True, text=True)
+@contextmanager
+def _compiling(root: Path, identifier: str, cc: str) -> Iterator[Callable[[], Path]]:
+    """Start sources/build.sh with `cc` in the background; yield a function that waits for it and
+    returns the library, or raises BuildError with the compiler's output.
+
+    The script and every compiler it starts form one process group, stopped as a whole when the
+    block is left before the build ends (an error, Ctrl-C). Their output and temporary files
+    (TMPDIR) go to the scratch folder around `root`, so nothing outlives the build.
+    """
+    scratch = root.parent
+    env = {**os.environ, "CC": cc, "TMPDIR": str(scratch)}
+    with open(scratch / "build.out", "wb") as stdout, open(scratch / "build.err", "wb") as stderr:
+        process = subprocess.Popen(["sh", str(root / "sources" / "build.sh")], env=env, stdout=stdout,
+                                   stderr=stderr, start_new_session=True)
+    try:
+        yield lambda: _compiled(process, root, identifier, cc)
+    finally:
+        _stop(process)
+
+
+def _compiled(process: subprocess.Popen, root: Path, identifier: str, cc: str) -> Path:
+    """Wait for build.sh; return the library or raise with the compiler's output."""
+    status = process.wait()
     library = root / "binaries" / PLATFORM / f"{identifier}.so"
-    if result.returncode != 0 or not library.is_file():
-        raise BuildError(f"building {identifier}.so with {cc!r} failed (exit {result.returncode}):\n"
-                         f"{result.stderr}{result.stdout}")
+    if status != 0 or not library.is_file():
+        output = "".join((root.parent / name).read_text(errors="replace") for name in ("build.err", "build.out"))
+        raise BuildError(f"building {identifier}.so with {cc!r} failed (exit {status}):\n{output}")
     return library
+
+
+def _stop(process: subprocess.Popen) -> None:
+    """End build.sh's process group unless it has finished, and wait for the script."""
+    if process.poll() is None:
+        try:
+            os.killpg(process.pid, signal.SIGTERM)
+        except ProcessLookupError:  # it finished meanwhile
+            pass
+    process.wait()
 
 
 def _check_exports(library: Path) -> None:
@@ -349,24 +455,34 @@ def _check_exports(library: Path) -> None:
         raise BuildError(f"{library.name} must export only fmi2* symbols; also exports: {', '.join(foreign)}")
 
 
-def _write_zip(root: Path, out: Path) -> None:
-    """Zip `root` into `out` reproducibly and atomically."""
+@contextmanager
+def _archive(out: Path) -> Iterator[zipfile.ZipFile]:
+    """A zip archive written next to `out` and renamed onto it once complete: removed instead
+    when the block fails, so `out` is never half an FMU."""
     out.parent.mkdir(parents=True, exist_ok=True)
     fd, temporary = tempfile.mkstemp(dir=out.parent, prefix=f".{out.name}.", suffix=".tmp")
     try:
         with os.fdopen(fd, "wb") as stream, zipfile.ZipFile(stream, "w") as archive:
-            for path in sorted(p for p in root.rglob("*") if p.is_file()):
-                entry = zipfile.ZipInfo(path.relative_to(root).as_posix(), date_time=_ZIP_DATE)
-                entry.compress_type = zipfile.ZIP_DEFLATED
-                entry.create_system = 3
-                executable = path.suffix == ".so" or path.name == "build.sh"
-                entry.external_attr = (0o755 if executable else 0o644) << 16
-                archive.writestr(entry, path.read_bytes(), compresslevel=6)
+            yield archive
         os.chmod(temporary, 0o644)
         os.replace(temporary, out)
     except BaseException:
         Path(temporary).unlink(missing_ok=True)
         raise
+
+
+def _add(archive: zipfile.ZipFile, name: str, chunks: Iterable[str | bytes], *, executable: bool = False,
+         level: int = _ZIP_LEVEL) -> None:
+    """One entry from its consecutive chunks, reproducibly: a fixed date, Unix permissions,
+    deflated at `level`."""
+    entry = zipfile.ZipInfo(name, date_time=_ZIP_DATE)
+    entry.compress_type = zipfile.ZIP_DEFLATED
+    entry._compresslevel = level  # what writestr(compresslevel=...) sets; an alias of compress_level from 3.13
+    entry.create_system = 3
+    entry.external_attr = (0o755 if executable else 0o644) << 16
+    with archive.open(entry, "w") as stream:
+        for chunk in chunks:
+            stream.write(chunk.encode("utf-8") if isinstance(chunk, str) else chunk)
 
 
 def build_runner(out_dir: Path, *, cc: str = "cc") -> Path:

@@ -3,7 +3,7 @@
 An FMU depends only on the structure of a law (the formulation and number of agents, or the
 System): parameter values and the initial state are FMU parameters, so one build serves every
 scenario of that shape, and a parameter sweep never rebuilds. `gplc simulate --backend fmu-*`
-keeps its FMUs in a cache folder keyed by a hash of every file they are made of; `gplc build`
+keeps its FMUs in a cache folder keyed by a hash of everything they are made of; `gplc build`
 writes one wherever the user asks, with the scenario's values as the FMU's defaults.
 """
 
@@ -22,9 +22,9 @@ from ..codegen import generate_bundle
 from ..formulations import NAMES as FORMULATIONS, Structure
 from ..progress import progress
 from ..laws import Law, agent_controller, controller_law, law_of, neutral
-from . import models
+from . import description, models, package
 from .contract import ModelInfo
-from .package import FMI_HEADERS, build_fmu, compile_flags, fmu_files
+from .package import FMI_HEADERS, Sources, build_fmu, compile_flags, fmu_files, fmu_sources
 
 KINDS = ("cs", "me", "controller", "plant")
 GENERATOR = f"gplc-sym {__version__} / CasADi {ca.__version__}"
@@ -66,21 +66,38 @@ def _stamped(info: ModelInfo, fn: ca.Function) -> ModelInfo:
 
 
 def cached_build(info: ModelInfo, functions: list[ca.Function], step: float = 0.005) -> Path:
-    """The FMU of (info, functions), from the cache when it holds one built from the same files.
+    """The FMU of (info, functions), from the cache when it holds one built from the same inputs.
 
-    The key hashes every file the FMU is made of (the generated C, config.h, the wrapper,
-    modelDescription.xml) and the compiler flags, so a changed wrapper never serves an old binary.
+    The key (cache_key) hashes the compiler flags, every file of sources/ and the source text
+    of the modules that write the description and the archive (WRITERS). That covers everything
+    the FMU holds: the library is compiled from sources/ with those flags, and
+    modelDescription.xml is written by description.py from (info, GUID, step, stop_time), all
+    of which the GUID in config.h hashes, with every other source. So a hit never writes the
+    description (70 MB for 10 000 agents), and a changed wrapper, model or writer never serves
+    an old FMU.
     """
-    digest = hashlib.sha256(repr(compile_flags(bundle=True)).encode())
-    files = fmu_files(info, functions, step=step)
-    for name, text in sorted(files.items()):
-        digest.update(f"\0{name}\0{text}".encode())
-    path = cache_dir() / f"{info.identifier}-{digest.hexdigest()[:16]}.fmu"
+    sources = fmu_sources(info, functions, step=step)
+    path = cache_dir() / f"{info.identifier}-{cache_key(sources)}.fmu"
     if not path.exists():
         path.parent.mkdir(parents=True, exist_ok=True)
         with progress(None, f"building FMU {info.identifier} (first use; cached in {path.parent})"):
-            build_fmu(info, functions, path, step=step, files=files)
+            build_fmu(info, functions, path, step=step, sources=sources)
     return path
+
+
+WRITERS = (description.__file__, package.__file__)
+"""The modules that write an FMU from its sources: its description and its archive."""
+
+
+def cache_key(sources: Sources) -> str:
+    """16 hex digits of the SHA-256 of the compiler flags, the source text of WRITERS and
+    every file of `sources` (cached_build)."""
+    digest = hashlib.sha256(repr(compile_flags(bundle=True)).encode())
+    for writer in WRITERS:
+        digest.update(b"\0" + Path(writer).read_bytes())
+    for name, text in sorted(sources.files.items()):
+        digest.update(f"\0{name}\0{text}".encode())
+    return digest.hexdigest()[:16]
 
 
 def cached_fmu(law: Law, kind: str, step: float = 0.005) -> Path:

@@ -11,6 +11,7 @@ parameters `agent[i].mass`, `agent[i].buffer_x`, `omega`, `zeta`) and a user's S
 
 from __future__ import annotations
 
+import itertools
 from dataclasses import dataclass
 
 import numpy as np
@@ -47,58 +48,73 @@ def law_output_names(n_rows: int) -> list[str]:
 
 @dataclass(frozen=True)
 class Naming:
-    """Names, descriptions and units of one model's coordinates, forces and parameters."""
+    """Names, descriptions and units of one model's coordinates, forces and parameters.
+
+    The lists (states, forces, initial_state, parameters) are made in one comprehension each,
+    not variable by variable: a 10 000-agent model has 260 000 variables."""
 
     agents: bool
 
-    def _agent(self, i: int, fields: str) -> tuple[int, str]:
-        return i // 2, fields.split()[i % 2]
-
-    def _coordinate_variable(self, i: int, agent_fields: str, system: str, what: str, unit: str) -> Variable:
+    def _coordinate_variables(self, indices: range, kind: str, starts=None) -> list[Variable]:
+        """The variables of one COORDINATES kind for coordinates `indices` (agent[i // 2]'s x or y
+        field, or vector[i] of a System), starting at `starts` (one per index) or 0.0."""
+        agent_fields, vector, what, unit = COORDINATES[kind]
+        starts = itertools.repeat(0.0) if starts is None else map(float, starts)
         if self.agents:
-            a, name = self._agent(i, agent_fields)
-            return Variable(f"agent[{a}].{name}", f"{what} of agent {a} ({'xy'[i % 2]})", unit)
-        return Variable(f"{system}[{i}]", f"{what} of coordinate {i}")
+            fields = agent_fields.split()
+            return [Variable(f"agent[{i // 2}].{fields[i % 2]}", f"{what} of agent {i // 2} ({'xy'[i % 2]})", unit,
+                             start) for i, start in zip(indices, starts)]
+        return [Variable(f"{vector}[{i}]", f"{what} of coordinate {i}", None, start)
+                for i, start in zip(indices, starts)]
+
+    def coordinates(self, indices: range) -> list[Variable]:
+        return self._coordinate_variables(indices, "coordinate")
+
+    def velocities(self, indices: range) -> list[Variable]:
+        return self._coordinate_variables(indices, "velocity")
+
+    def control_forces(self, indices: range) -> list[Variable]:
+        return self._coordinate_variables(indices, "control_force")
+
+    def applied_forces(self, indices: range) -> list[Variable]:
+        return self._coordinate_variables(indices, "applied_force")
 
     def coordinate(self, i: int) -> Variable:
-        return self._coordinate_variable(i, "x y", "q", "position", "m")
+        return self.coordinates(range(i, i + 1))[0]
 
     def velocity(self, i: int) -> Variable:
-        return self._coordinate_variable(i, "vx vy", "qd", "velocity", "m/s")
+        return self.velocities(range(i, i + 1))[0]
 
     def control_force(self, i: int) -> Variable:
-        return self._coordinate_variable(i, "fx fy", "f_c", "control force", "N")
+        return self.control_forces(range(i, i + 1))[0]
 
     def applied_force(self, i: int) -> Variable:
-        return self._coordinate_variable(i, "fx_applied fy_applied", "f", "applied force", "N")
+        return self.applied_forces(range(i, i + 1))[0]
 
     def initial_coordinate(self, i: int, start: float) -> Variable:
-        v = self._coordinate_variable(i, "x0 y0", "q0", "initial position", "m")
-        return Variable(v.name, v.description, v.unit, float(start))
+        return self._coordinate_variables(range(i, i + 1), "initial_coordinate", [start])[0]
 
     def initial_velocity(self, i: int, start: float) -> Variable:
-        v = self._coordinate_variable(i, "vx0 vy0", "qd0", "initial velocity", "m/s")
-        return Variable(v.name, v.description, v.unit, float(start))
+        return self._coordinate_variables(range(i, i + 1), "initial_velocity", [start])[0]
 
     def states(self, n: int) -> list[Variable]:
         """[q, qd, E]: the states of a closed loop or a plant."""
-        return ([self.coordinate(i) for i in range(n)] + [self.velocity(i) for i in range(n)]
+        return (self.coordinates(range(n)) + self.velocities(range(n))
                 + [Variable(ENERGY, "work done by the control forces since t = 0", "J")])
 
     def forces(self, n: int) -> list[Variable]:
-        return [self.control_force(i) for i in range(n)] + [self.applied_force(i) for i in range(n)]
+        return self.control_forces(range(n)) + self.applied_forces(range(n))
 
     def initial_state(self, q0, qd0) -> list[Variable]:
-        return ([self.initial_coordinate(i, v) for i, v in enumerate(q0)]
-                + [self.initial_velocity(i, v) for i, v in enumerate(qd0)])
+        return (self._coordinate_variables(range(len(q0)), "initial_coordinate", q0)
+                + self._coordinate_variables(range(len(qd0)), "initial_velocity", qd0))
 
     def parameters(self, slices: dict[str, slice], p: np.ndarray) -> list[Variable]:
         """The law's parameters as FMU variables, in the order of the stacked vector p."""
         n_agents = slices["mass"].stop - slices["mass"].start if self.agents and "mass" in slices else 0
         out = []
         for name, sl in slices.items():
-            values = p[sl]
-            out += [self._parameter(name, k, len(values), n_agents, float(v)) for k, v in enumerate(values)]
+            out += self._parameters(name, np.asarray(p[sl], dtype=float).tolist(), n_agents)
         return out
 
     def positive(self, slices: dict[str, slice]) -> tuple[int, ...]:
@@ -108,11 +124,14 @@ class Naming:
             return ()
         return tuple(i for name, sl in slices.items() if name in POSITIVE for i in range(sl.start, sl.stop))
 
-    def _parameter(self, name: str, k: int, size: int, n_agents: int, start: float) -> Variable:
+    def _parameters(self, name: str, starts: list[float], n_agents: int) -> list[Variable]:
+        size = len(starts)
         if not self.agents or name not in AGENT_PARAMETERS:
-            return Variable(name if size == 1 else f"{name}[{k}]", f"parameter {name}", None, start)
+            return [Variable(name if size == 1 else f"{name}[{k}]", f"parameter {name}", None, start)
+                    for k, start in enumerate(starts)]
         description, unit = AGENT_PARAMETERS[name]
-        return Variable(_agent_parameter_name(name, k, size, n_agents), description, unit, start)
+        return [Variable(_agent_parameter_name(name, k, size, n_agents), description, unit, start)
+                for k, start in enumerate(starts)]
 
 
 def _agent_parameter_name(name: str, k: int, size: int, n_agents: int) -> str:
@@ -130,6 +149,14 @@ def _agent_parameter_name(name: str, k: int, size: int, n_agents: int) -> str:
     return f"agent[{k}].{name}"
 
 
+COORDINATES = {  # kind: (an agent's x and y fields, a System's vector, description, unit of an agent's)
+    "coordinate": ("x y", "q", "position", "m"),
+    "velocity": ("vx vy", "qd", "velocity", "m/s"),
+    "control_force": ("fx fy", "f_c", "control force", "N"),
+    "applied_force": ("fx_applied fy_applied", "f", "applied force", "N"),
+    "initial_coordinate": ("x0 y0", "q0", "initial position", "m"),
+    "initial_velocity": ("vx0 vy0", "qd0", "initial velocity", "m/s"),
+}
 AGENT_PARAMETERS = {  # name in the agent System: (description, unit)
     "mass": ("mass of the agent", "kg"),
     "buffer": ("buffer half-size along an axis (radius for norm-based formulations)", "m"),

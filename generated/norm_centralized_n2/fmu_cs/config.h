@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{bfe87d21-59da-5e4a-b5c9-2ff2d66a7c5f}"
+#define MODEL_GUID "{5cf66d5f-d7ab-5c2d-817c-a28a467d5489}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
