@@ -162,14 +162,18 @@ def test_python_equals_fmu_cs_in_a_pile_beyond_the_near_lists(tmp_path):
 @pytest.mark.parametrize("formulation", ["norm-centralized", "norm-decentralized"])
 def test_a_robot_far_from_the_crowd_changes_nothing(tmp_path, formulation):
     """One robot 1e11 m away from a packed ring (2^33 of the right-hand grid's cells): the C
-    driver's hashed grids (right-hand rule, centralized pairs) and neighbour search keep the
-    crowd's cells (up to a span of 2^40 cells) instead of lumping the crowd into one, and the
-    run is still the Python driver's (k-d trees, numpy search) to the last bit."""
+    driver's hashed grids (right-hand rule, centralized pairs, near lists) and neighbour search
+    keep the crowd's cells (up to a span of 2^40 cells) instead of lumping the crowd into one.
+    Three more 1e15 m away (beyond 2^40 cells of every grid), two of them overlapping each other:
+    the grids keep them out of their cells as outliers, checked one by one. The run is still the
+    Python driver's (k-d trees, numpy search) to the last bit."""
     data = swap(24, formulation, 24 * 1.4 / (2 * math.pi), 3.0, rule="right-hand")
-    data["agents"].append({"position": [1e11, -3e10], "velocity": [0.0, 0.0]})
+    for position in ([1e11, -3e10], [1e15, 0.0], [1e15 + 1.0, 0.5], [-3e14, 2e15]):
+        data["agents"].append({"position": position, "velocity": [0.0, 0.0]})
     python = run(tmp_path, data, "python", "python")
     fmu = run(tmp_path, data, "fmu-cs", "fmu")
     assert python.active_count.max() >= 24
+    assert np.abs(python.control_force[:, -3:-1]).max() > 0  # the far pair's rows act
     for name in ("position", "velocity", "control_force", "applied_force"):
         np.testing.assert_array_equal(getattr(fmu, name), getattr(python, name), err_msg=name)
     np.testing.assert_array_equal(fmu.active_count, python.active_count)

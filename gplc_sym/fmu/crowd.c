@@ -76,7 +76,8 @@ typedef struct {
 typedef struct {
     double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
-    int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell;
+    int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell, *grid_out;
+    double *grid_scratch;
     int *grid_around, *grid_around_count;
     uint64_t *grid_key;
     Near rule, search;
@@ -142,6 +143,8 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->grid_start = take(&b, CROWD_N + 1, sizeof(int));
     wk->grid_item = take(&b, CROWD_N, sizeof(int));
     wk->grid_cell = take(&b, CROWD_N, sizeof(int));
+    wk->grid_out = take(&b, CROWD_N, sizeof(int));
+    wk->grid_scratch = take(&b, CROWD_N, sizeof(double));
     wk->grid_key = take(&b, 2 * (size_t)CROWD_N, sizeof(uint64_t));
     wk->grid_around = take(&b, (size_t)AROUND * CROWD_N, sizeof(int));
     wk->grid_around_count = take(&b, CROWD_N, sizeof(int));
@@ -221,18 +224,75 @@ static void sort_ints(int *v, int n)
 
 /* A uniform grid of cells of side h, a little over half the query radius r (a query scans 5 x 5
  * cells, 25/4 r^2 instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only
- * occupied cells cost time and memory: an agent that strays far from the crowd (a run that
- * diverged, a robot sent to a distant goal) neither coarsens the cells nor adds empty ones.
- * h >= span 2^-40 keeps the cell coordinates (cx, cy, the key) below 2^40 + 1; a coordinate,
- * (x - x0) / h rounded twice, is then off by at most 2^-12 cells, so two agents within r lie
- * at most 2 + 2^-11 cells apart before truncation: h = r / 2 (1 + 2^-9) makes that below 2
- * cells, and the R = 2 cells around an agent's hold every agent within r. The occupied cells
- * around a cell are looked up once per evaluation, when its first agent asks (AROUND at most). */
+ * occupied cells cost time and memory: an agent that strays far from the crowd (a robot sent to
+ * a distant goal) adds no empty cells. Cells cover a box of 2^40 of them per axis, from the
+ * smallest coordinates, or, when the positions span more, around the median agent (a run whose
+ * law diverged flings robots 10^13 m and more away at 10^5 m/s and faster); agents outside the
+ * box are outliers, which every query checks one by one and which check every agent (O(N) each,
+ * instead of cells that coarsen until they hold the crowd). Inside the box the cell coordinates
+ * (cx, cy, the key) stay below 2^40 + 1; a coordinate, (x - x0) / h rounded twice, is then off
+ * by at most 2^-12 cells, so two agents within r lie at most 2 + 2^-11 cells apart before
+ * truncation: h = r / 2 (1 + 2^-9) makes that below 2 cells, and the R = 2 cells around an
+ * agent's hold every agent of the box within r. The occupied cells around a cell are looked up
+ * once per evaluation, when its first agent asks (AROUND at most). */
 typedef struct {
     double x0, y0, h;
     int bits;
-    uint64_t R; /* cells per axis within r of a cell */
+    uint64_t R;   /* cells per axis within r of a cell */
+    int outliers; /* agents outside the box: wk->grid_out[0 .. outliers) */
 } Grid;
+
+#define GRID_CELLS 1099511627776.0 /* 2^40 per axis */
+
+/* The k-th smallest of v[0 .. n) (v reordered): Hoare's selection. */
+static double kth_smallest(double *v, int n, int k)
+{
+    int lo = 0, hi = n - 1;
+    while (lo < hi) {
+        double pivot = v[lo + (hi - lo) / 2], t;
+        int i = lo, j = hi;
+        while (i <= j) {
+            while (v[i] < pivot) {
+                i++;
+            }
+            while (v[j] > pivot) {
+                j--;
+            }
+            if (i <= j) {
+                t = v[i];
+                v[i++] = v[j];
+                v[j--] = t;
+            }
+        }
+        if (k <= j) {
+            hi = j;
+        } else if (k >= i) {
+            lo = i;
+        } else {
+            break;
+        }
+    }
+    return v[k];
+}
+
+/* The box's lower edge on one axis (coordinate `axis` of q): the smallest coordinate, or, when
+ * the coordinates span more than GRID_CELLS cells of side h, half that below the median. */
+static double box_edge(const double *q, int axis, double h, double *scratch)
+{
+    double lo = q[axis], hi = q[axis];
+    int a;
+    for (a = 1; a < CROWD_N; a++) {
+        lo = fmin(lo, q[2 * a + axis]);
+        hi = fmax(hi, q[2 * a + axis]);
+    }
+    if (hi - lo <= GRID_CELLS * h) {
+        return lo;
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        scratch[a] = q[2 * a + axis];
+    }
+    return fmax(lo, kth_smallest(scratch, CROWD_N, CROWD_N / 2) - GRID_CELLS / 2 * h);
+}
 
 /* The cell (cx, cy) of `key`, or -1 - the free slot it would take (open addressing, at most
  * half full). */
@@ -251,22 +311,16 @@ static int grid_find(const Grid *g, const Work *wk, uint64_t cx, uint64_t cy)
  * in index order. Non-zero (nothing binned) when a position is not finite. */
 static int grid_build(Grid *g, Work *wk, const double *q, double r)
 {
-    double x1 = q[0], y1 = q[1];
     int a, c, cells = 0;
     for (a = 0; a < NC; a++) {
         if (!isfinite(q[a])) {
             return CROWD_NOT_FINITE;
         }
     }
-    g->x0 = q[0];
-    g->y0 = q[1];
-    for (a = 1; a < CROWD_N; a++) {
-        g->x0 = fmin(g->x0, q[2 * a]);
-        g->y0 = fmin(g->y0, q[2 * a + 1]);
-        x1 = fmax(x1, q[2 * a]);
-        y1 = fmax(y1, q[2 * a + 1]);
-    }
-    g->h = fmax(r > 0 ? r / 2 * (1.0 + 1.0 / 512.0) : 1.0, fmax(x1 - g->x0, y1 - g->y0) / 1099511627776.0);
+    g->h = r > 0 ? r / 2 * (1.0 + 1.0 / 512.0) : 1.0;
+    g->x0 = box_edge(q, 0, g->h, wk->grid_scratch);
+    g->y0 = box_edge(q, 1, g->h, wk->grid_scratch);
+    g->outliers = 0;
     g->R = 1;
     while ((double)g->R * g->h < r * (1.0 + 1.0 / 1024.0)) { /* 2 at most: h >= r / 2 (1 + 2^-9) */
         g->R++;
@@ -276,8 +330,15 @@ static int grid_build(Grid *g, Work *wk, const double *q, double r)
         wk->grid_slot[c] = -1;
     }
     for (a = 0; a < CROWD_N; a++) {
-        uint64_t cx = (uint64_t)((q[2 * a] - g->x0) / g->h), cy = (uint64_t)((q[2 * a + 1] - g->y0) / g->h);
-        int found = grid_find(g, wk, cx, cy);
+        double tx = (q[2 * a] - g->x0) / g->h, ty = (q[2 * a + 1] - g->y0) / g->h;
+        uint64_t cx = (uint64_t)tx, cy = (uint64_t)ty;
+        int found;
+        if (!(tx >= 0 && tx <= GRID_CELLS && ty >= 0 && ty <= GRID_CELLS)) {
+            wk->grid_cell[a] = -1;
+            wk->grid_out[g->outliers++] = a;
+            continue;
+        }
+        found = grid_find(g, wk, cx, cy);
         if (found < 0) {
             wk->grid_slot[-1 - found] = cells;
             found = cells;
@@ -295,7 +356,9 @@ static int grid_build(Grid *g, Work *wk, const double *q, double r)
         wk->cand[c] = wk->grid_start[c];
     }
     for (a = 0; a < CROWD_N; a++) { /* counting sort, stable: each cell in index order */
-        wk->grid_item[wk->cand[wk->grid_cell[a]]++] = a;
+        if (wk->grid_cell[a] >= 0) {
+            wk->grid_item[wk->cand[wk->grid_cell[a]]++] = a;
+        }
     }
     return 0;
 }
@@ -325,15 +388,36 @@ static const int *grid_around(const Grid *g, Work *wk, int c, int *count)
 static int grid_near(const Grid *g, Work *wk, const double *q, int a, double r, int above, int *out)
 {
     double r2 = r * r;
-    int n = 0, cells, k, j;
-    const int *around = grid_around(g, wk, wk->grid_cell[a], &cells);
+    int n = 0, cells, k, j, b;
+    const int *around;
+    if (wk->grid_cell[a] < 0) { /* an outlier: every agent */
+        for (b = above ? a + 1 : 0; b < CROWD_N; b++) {
+            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
+            if (b != a && dx * dx + dy * dy <= r2) {
+                out[n++] = b;
+            }
+        }
+        return n;
+    }
+    around = grid_around(g, wk, wk->grid_cell[a], &cells);
     for (j = 0; j < cells; j++) {
         for (k = wk->grid_start[around[j]]; k < wk->grid_start[around[j] + 1]; k++) {
-            int b = wk->grid_item[k];
-            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
+            double dx, dy;
+            b = wk->grid_item[k];
+            dx = q[2 * a] - q[2 * b];
+            dy = q[2 * a + 1] - q[2 * b + 1];
             if ((above ? b > a : b != a) && dx * dx + dy * dy <= r2) {
                 out[n++] = b;
             }
+        }
+    }
+    for (j = 0; j < g->outliers; j++) { /* and every outlier */
+        double dx, dy;
+        b = wk->grid_out[j];
+        dx = q[2 * a] - q[2 * b];
+        dy = q[2 * a + 1] - q[2 * b + 1];
+        if ((!above || b > a) && dx * dx + dy * dy <= r2) {
+            out[n++] = b;
         }
     }
     return n;
