@@ -53,7 +53,7 @@ PLANT_STEP = 0.005
 def measurement_names(law: Law) -> list[str]:
     """What the plant measures and the controller reads: all coordinates, then all velocities."""
     names = naming(law.is_agents)
-    return [names.coordinate(i).name for i in range(law.n)] + [names.velocity(i).name for i in range(law.n)]
+    return [v.name for v in names.coordinates(range(law.n)) + names.velocities(range(law.n))]
 
 
 def command_names(law: Law) -> list[str]:
@@ -66,7 +66,7 @@ def actuation_names(law: Law) -> list[str]:
     navigation force the controller commands (models.plant)."""
     names = naming(law.is_agents)
     return [v.name for v in (names.forces(law.n) if law.is_agents else
-                             [names.control_force(i) for i in range(law.n)])]
+                             names.control_forces(range(law.n)))]
 
 
 def communication_steps(duration: float, step: float) -> int:

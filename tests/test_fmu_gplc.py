@@ -433,7 +433,7 @@ def test_controller_fmu_never_reports_a_non_finite_output(controller_fmu, capsys
     scenario = load_scenario(PAPER, "norm-centralized")
     law_values = fmu_simulate.start_values(law_of(scenario), "controller")
     inputs = [vr[n] for n in cosim.measurement_names(law_of(scenario))]
-    outputs = [vr[n] for n in [AGENTS.control_force(i).name for i in range(4)] + ["active_count"]]
+    outputs = [vr[n] for n in [v.name for v in AGENTS.control_forces(range(4))] + ["active_count"]]
     _initialize(fmu, vr, law_values)
     _fails(lambda: fmu.setReal(inputs[:1], [math.nan]), capsys, "agent[0].x", "is not finite")
     _initialize(fmu, vr, law_values)

@@ -211,7 +211,7 @@ def _columns(variables: tuple[Variable, ...]) -> tuple[list[str], list[str], lis
 
 
 def _starts(variables: tuple[Variable, ...]) -> list[str]:
-    return [f' start="{float(v.start)!r}"' for v in variables]  # _real's text
+    return [f' start="{_real(v.start)}"' for v in variables]
 
 
 def _scalars(first: int, names: list[str], descriptions: list[str], units: list[str | None], attributes: str,

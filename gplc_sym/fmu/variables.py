@@ -79,24 +79,6 @@ class Naming:
     def applied_forces(self, indices: range) -> list[Variable]:
         return self._coordinate_variables(indices, "applied_force")
 
-    def coordinate(self, i: int) -> Variable:
-        return self.coordinates(range(i, i + 1))[0]
-
-    def velocity(self, i: int) -> Variable:
-        return self.velocities(range(i, i + 1))[0]
-
-    def control_force(self, i: int) -> Variable:
-        return self.control_forces(range(i, i + 1))[0]
-
-    def applied_force(self, i: int) -> Variable:
-        return self.applied_forces(range(i, i + 1))[0]
-
-    def initial_coordinate(self, i: int, start: float) -> Variable:
-        return self._coordinate_variables(range(i, i + 1), "initial_coordinate", [start])[0]
-
-    def initial_velocity(self, i: int, start: float) -> Variable:
-        return self._coordinate_variables(range(i, i + 1), "initial_velocity", [start])[0]
-
     def states(self, n: int) -> list[Variable]:
         """[q, qd, E]: the states of a closed loop or a plant."""
         return (self.coordinates(range(n)) + self.velocities(range(n))
