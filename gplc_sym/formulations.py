@@ -18,8 +18,8 @@ from .agents import (PairConstraint, component_pair, norm_pair, obstacle_constra
                      pairs, partitioned_row)
 from .constraint import Row
 from .kkt import STEP_INPUTS, STEP_OUTPUTS, Controller, StepResult, evaluate_step, kkt_function, latched_kkt_function
-from .navigation import (DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE, navigation_force, path_state,
-                         preferred_velocity, right_hand_turn)
+from .navigation import (CLEARANCE_GAIN, CLEARANCE_MARGIN, DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE,
+                         clearance_push, kept_clear, navigation_force, path_state, preferred_velocity, right_hand_turn)
 from .noise import NoisyController
 from .relations import find_relations, replace_relations, switching_function
 from .system import System
@@ -112,6 +112,16 @@ class Structure:
         return self.decentralized and (self.sensing or (k is not None and k < self.n_agents - 1))
 
     @property
+    def right_hand(self) -> bool:
+        """Whether the preferred velocity turns right (both right-hand mechanisms, SPEC 7)."""
+        return self.deadlock_resolution in ("right-hand", "right-hand-clear")
+
+    @property
+    def keeps_clear(self) -> bool:
+        """Whether it is also pushed clear of the neighbours ("right-hand-clear")."""
+        return self.deadlock_resolution == "right-hand-clear"
+
+    @property
     def slots(self) -> int:
         """Neighbour slots of a decentralized agent: K, or every other agent."""
         k = self.max_neighbours
@@ -135,7 +145,8 @@ class Structure:
         name += f"_l{s.n_knots}" if s.n_knots else ""
         if s.limited or (s.engine == "crowd" and s.decentralized):
             name += (f"_k{s.max_neighbours}" if s.max_neighbours is not None else "") + ("_s" if s.sensing else "")
-        return name + ("_rh" if s.deadlock_resolution == "right-hand" else "") + ("_nz" if s.noise else "")
+        rule = {"right-hand": "_rh", "right-hand-clear": "_rhc"}.get(s.deadlock_resolution, "")
+        return name + rule + ("_nz" if s.noise else "")
 
 
 class AgentController(Protocol):
@@ -165,7 +176,8 @@ def parameters_system(structure: Structure) -> System:
 
     Parameters: `mass` (N), `buffer` (2N, [r_x, r_y] per agent), `omega`, `zeta`; with targets
     `has_target` (N), `path` (3 L N: per agent L knots t, x, y), `max_speed` (N), `relax_time`
-    (N), and for the right-hand rule `right_hand_angle` (degrees), `right_hand_range` (N);
+    (N), and for the right-hand rule `right_hand_angle` (degrees), `right_hand_range` (N), with
+    "right-hand-clear" also `clearance_gain` (1/s), `clearance_margin` (N);
     with obstacles `obstacle_center` (2M), `obstacle_half_size` (2M); with a sensing radius
     `sensing_radius`.
     """
@@ -197,9 +209,12 @@ def _navigation_parameters(s: System, structure: Structure) -> None:
     s.parameter("path", [0.0] * (3 * L * n))
     s.parameter("max_speed", [1.0] * n)
     s.parameter("relax_time", [0.5] * n)
-    if structure.deadlock_resolution == "right-hand":
+    if structure.right_hand:
         s.parameter("right_hand_angle", RIGHT_HAND_ANGLE)
         s.parameter("right_hand_range", [RIGHT_HAND_RANGE * PAPER_DEFAULTS["buffer"]] * n)
+    if structure.keeps_clear:
+        s.parameter("clearance_gain", CLEARANCE_GAIN)
+        s.parameter("clearance_margin", [CLEARANCE_MARGIN * PAPER_DEFAULTS["buffer"]] * n)
 
 
 def _navigation(s: System, structure: Structure, mass: ca.SX, buffer: ca.SX) -> ca.SX:
@@ -207,20 +222,25 @@ def _navigation(s: System, structure: Structure, mass: ca.SX, buffer: ca.SX) -> 
     n, L = structure.n_agents, structure.n_knots
     sym = _symbols(s)
     has_target, path, max_speed, relax_time = (sym[k] for k in ("has_target", "path", "max_speed", "relax_time"))
-    right_hand = structure.deadlock_resolution == "right-hand"
-    if right_hand:
+    if structure.right_hand:
         angle = sym["right_hand_angle"] * (ca.pi / 180)
         reach = sym["right_hand_range"]
     pos = lambda v, a: v[2 * a:2 * a + 2]
+    extent = [ca.fmax(buffer[2 * a], buffer[2 * a + 1]) for a in range(n)]
     forces = []
     for a in range(n):
         knots = ca.reshape(path[3 * L * a:3 * L * (a + 1)], 3, L).T
         v_pref = preferred_velocity(pos(s.q, a), s.t, knots, max_speed[a], relax_time[a])
-        if right_hand:
-            others = [pos(s.q, b) for b in range(n) if b != a]
-            v_pref = right_hand_turn(v_pref, pos(s.q, a), others, angle, reach[a], path_state(knots, s.t)[0],
-                                     2 * ca.fmax(buffer[2 * a], buffer[2 * a + 1]),
-                                     [pos(s.qd, b) for b in range(n) if b != a])
+        others = [b for b in range(n) if b != a]
+        if structure.right_hand:
+            v_pref = right_hand_turn(v_pref, pos(s.q, a), [pos(s.q, b) for b in others], angle, reach[a],
+                                     path_state(knots, s.t)[0], 2 * extent[a], [pos(s.qd, b) for b in others])
+        if structure.keeps_clear:
+            push = ca.SX.zeros(2)
+            for b in others:
+                push += clearance_push(v_pref, pos(s.q, a), pos(s.q, b), pos(s.qd, b), extent[a] + extent[b],
+                                       sym["clearance_margin"][a], sym["clearance_gain"])
+            v_pref = kept_clear(v_pref, push, max_speed[a])
         forces.append(navigation_force(mass[a], pos(s.qd, a), v_pref, relax_time[a], has_target[a]))
     return ca.vertcat(*forces)
 

@@ -94,14 +94,15 @@ def _agent_law(scenario) -> Law:
     mass = np.array([a.mass for a in agents], float)
     buffer = np.array([a.buffer for a in agents], float).reshape(-1, 2)
     per_agent = {key: np.array([getattr(a, key) for a in agents], float)
-                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range",
+                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range", "clearance_margin",
                              "model_mass", "force_noise", "position_noise", "velocity_noise")}
     path = np.array([padded_knots(a.goal, a.leader, L) for a in agents], float).reshape(len(agents), L, 3)
     has_target = np.array([a.has_target for a in agents], float)
     obstacles = scenario.obstacles
     values = dict(has_target=has_target, path=path, max_speed=per_agent["max_speed"],
                   relax_time=per_agent["relax_time"], right_hand_angle=scenario.right_hand_angle,
-                  right_hand_range=per_agent["right_hand_range"],
+                  right_hand_range=per_agent["right_hand_range"], clearance_margin=per_agent["clearance_margin"],
+                  clearance_gain=scenario.clearance_gain,
                   obstacle_center=np.array([o.center for o in obstacles], float),
                   obstacle_half_size=np.array([o.half_size for o in obstacles], float),
                   sensing_radius=scenario.sensing_radius or 0.0, seed=float(scenario.seed),
@@ -115,6 +116,7 @@ def _agent_law(scenario) -> Law:
         "buffer_shape": "circle" if norm else "rectangle", "goal": goal, "has_target": has_target,
         **per_agent, "max_neighbours": scenario.max_neighbours,
         "deadlock_resolution": scenario.deadlock_resolution, "right_hand_angle": scenario.right_hand_angle,
+        "clearance_gain": scenario.clearance_gain,
         "seed": scenario.seed, "engine": structure.engine,
         **({"sensing_radius": scenario.sensing_radius} if scenario.sensing_radius is not None else {}),
         **({"path": path} if L else {}),

@@ -22,7 +22,7 @@ from collections.abc import Sequence
 
 import casadi as ca
 
-DEADLOCK_RESOLUTIONS = ("none", "right-hand")
+DEADLOCK_RESOLUTIONS = ("none", "right-hand", "right-hand-clear")
 RIGHT_HAND_ANGLE = 75.0
 """Default largest turn of the preferred velocity [degrees] (`right_hand_angle`). Below 90, so a
 fully turned agent still closes on its target (at cos 75 = 0.26 of its speed): a spiral in,
@@ -31,6 +31,13 @@ RIGHT_HAND_RANGE = 13.0
 """Default reach of the right-hand rule in units of the agent's larger buffer extent (11.7 m for
 the 0.9 m buffers of the circle swaps): far enough that a head-on pair at 1.5 m/s each turns
 early enough to pass with its buffers apart (README, navigation)."""
+CLEARANCE_MARGIN = 4.0 / 3.0
+"""Default clearance margin (`clearance_margin`) in units of the agent's larger buffer extent:
+with 0.9 m buffers the push starts 1.2 m before the buffers touch, at 3 m between centres."""
+CLEARANCE_GAIN = 2.0
+"""Default `clearance_gain` [1/s]: the speed at which the preferred velocity backs out of the
+clearance zone per metre inside it. Chosen on the N = 256 and 1024 circle swaps (README,
+benchmark): 1 lets squeezes through at N = 1024, 4 holds the crowd apart so that few arrive."""
 
 
 def saturate(x: ca.SX, limit: ca.SX) -> ca.SX:
@@ -105,6 +112,37 @@ def turned(v_pref: ca.SX, angle: ca.SX, weight: ca.SX) -> ca.SX:
     turn = -angle * ca.fmin(1, weight)  # negative: clockwise, to the right
     c, s = ca.cos(turn), ca.sin(turn)
     return ca.vertcat(c * v_pref[0] - s * v_pref[1], s * v_pref[0] + c * v_pref[1])
+
+
+def clearance_push(v_pref: ca.SX, p: ca.SX, q: ca.SX, v_other: ca.SX, inner: ca.SX, margin: ca.SX,
+                   gain: ca.SX) -> ca.SX:
+    """What "right-hand-clear" takes off the agent's preferred velocity for the other agent at q
+    (velocity v_other), so that it does not press into its neighbours:
+
+        depth = inner + margin - |d|,  d = q - p,  n = d / |d|  (0 for |d| = 0),
+        push = clip(depth / margin, 0, 1) max(0, n . (v_pref - v_other) + gain depth) n,
+
+    inner = the sum of both agents' larger buffer extents (their buffers touch there). Inside the
+    clearance zone the preferred velocity may not close in on the other agent, and must back away
+    from it at `gain` times the depth; the clip fades the push in over the margin, so it is
+    continuous. Why: the decentralized law's squeeze. A robot whose buffer is pressed from two
+    nearly opposite sides gets two nearly opposite active rows, and their exact solution is a
+    sideways acceleration that grows as the rows align (README, benchmark); navigation that never
+    presses keeps crowds out of that configuration. Zero beyond inner + margin, so a crowd's sum
+    needs only the agents within that distance.
+    """
+    d = q - p
+    distance = ca.norm_2(d)
+    n = d / ca.if_else(distance > 0, distance, 1)
+    depth = inner + margin - distance
+    closing = ca.dot(n, v_pref - v_other) + gain * depth
+    return ca.fmin(1, ca.fmax(0, depth / margin)) * ca.fmax(0, closing) * n
+
+
+def kept_clear(v_pref: ca.SX, push: ca.SX, max_speed: ca.SX) -> ca.SX:
+    """v_pref less the summed clearance_push, no faster than max_speed or v_pref itself: pushes
+    from several sides never make an agent rush."""
+    return saturate(v_pref - push, ca.fmax(max_speed, ca.norm_2(v_pref)))
 
 
 def navigation_force(mass: ca.SX, v: ca.SX, v_pref: ca.SX, relax_time: ca.SX, has_target: ca.SX) -> ca.SX:

@@ -30,16 +30,16 @@ from typing import NoReturn
 import tomli_w
 
 from .formulations import NAMES, NORM_BASED, formulation_name
-from .navigation import DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE
+from .navigation import CLEARANCE_GAIN, CLEARANCE_MARGIN, DEADLOCK_RESOLUTIONS, RIGHT_HAND_ANGLE, RIGHT_HAND_RANGE
 from .system import System
 
 TOP_KEYS = ("name", "formulation", "duration", "step", "output_interval", "parameters", "agents", "obstacles")
-NAVIGATION_KEYS = ("max_speed", "relax_time", "goal_tolerance", "radius", "right_hand_range")
+NAVIGATION_KEYS = ("max_speed", "relax_time", "goal_tolerance", "radius", "right_hand_range", "clearance_margin")
 """Agent keys that may also stand in [parameters] as a default for every agent (SPEC 7)."""
 NOISE_KEYS = ("force_noise", "position_noise", "velocity_noise")
 """Standard deviations of the disturbance and of the measurement errors (SPEC 9), >= 0."""
 PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta", *NAVIGATION_KEYS, "max_neighbours", "sensing_radius",
-                  "deadlock_resolution", "right_hand_angle", *NOISE_KEYS, "model_mass", "seed", "engine")
+                  "deadlock_resolution", "right_hand_angle", "clearance_gain", *NOISE_KEYS, "model_mass", "seed", "engine")
 AGENT_KEYS = ("position", "velocity", "mass", "buffer", "goal", "leader", *NAVIGATION_KEYS, *NOISE_KEYS,
               "model_mass")
 OBSTACLE_KEYS = {"circle": ("kind", "center", "radius"), "rectangle": ("kind", "center", "half_size")}
@@ -103,7 +103,7 @@ class Agent:
     A target (SPEC 7) is a `goal` or a `leader` path of (t, x, y) knots, never both; `radius`
     (the body) and `goal_tolerance` are for metrics only. Defaults: max_speed 1 m/s, relax_time
     0.5 s, radius half and goal_tolerance 0.05 times the smaller buffer extent, right-hand
-    range RIGHT_HAND_RANGE times the larger one.
+    range RIGHT_HAND_RANGE and clearance margin CLEARANCE_MARGIN times the larger one.
     """
 
     position: tuple[float, float]
@@ -117,6 +117,7 @@ class Agent:
     goal_tolerance: float | None = None
     radius: float | None = None
     right_hand_range: float | None = None
+    clearance_margin: float | None = None
     force_noise: float = 0.0
     position_noise: float = 0.0
     velocity_noise: float = 0.0
@@ -125,7 +126,8 @@ class Agent:
     def __post_init__(self) -> None:
         small, large = min(self.buffer), max(self.buffer)
         defaults = {"goal_tolerance": 0.05 * small, "radius": 0.5 * small,
-                    "right_hand_range": RIGHT_HAND_RANGE * large, "model_mass": self.mass}
+                    "right_hand_range": RIGHT_HAND_RANGE * large, "clearance_margin": CLEARANCE_MARGIN * large,
+                    "model_mass": self.mass}
         for key, value in defaults.items():
             if getattr(self, key) is None:
                 object.__setattr__(self, key, value)
@@ -169,6 +171,7 @@ class Scenario(_Timed):
     sensing_radius: float | None = None
     deadlock_resolution: str = "none"
     right_hand_angle: float = RIGHT_HAND_ANGLE
+    clearance_gain: float = CLEARANCE_GAIN
     seed: int = 0
     engine: str = "auto"
 
@@ -712,7 +715,8 @@ class _Checker:
         return value
 
     def neighbours(self, parameters: dict) -> dict:
-        """max_neighbours, sensing_radius, deadlock_resolution, right_hand_angle, seed, engine of [parameters]."""
+        """max_neighbours, sensing_radius, deadlock_resolution, right_hand_angle, clearance_gain, seed,
+        engine of [parameters]."""
         out = {}
         if "engine" in parameters:
             value = parameters["engine"]
@@ -744,6 +748,8 @@ class _Checker:
             if angle >= 180:
                 self.fail("parameters.right_hand_angle", f"must be below 180 degrees, got {angle!r}")
             out["right_hand_angle"] = angle
+        if "clearance_gain" in parameters:
+            out["clearance_gain"] = self.non_negative(parameters, "clearance_gain", "parameters.")
         return out
 
     def table(self, data: dict, key: str) -> dict:

@@ -35,6 +35,7 @@ def random_law(structure: Structure, rng, spread: float):
     path = np.concatenate([np.sort(rng.uniform(0, 5, (n, L, 1)), axis=1), rng.uniform(-6, 6, (n, L, 2))], axis=2)
     values = dict(mass=rng.uniform(5, 15, n), buffer=rng.uniform(0.4, 1.1, 2 * n), has_target=np.ones(n), path=path,
                   max_speed=np.full(n, 1.5), relax_time=np.full(n, 0.5), right_hand_range=np.full(n, 8.0),
+                  clearance_margin=rng.uniform(0.5, 1.5, n), clearance_gain=2.0,
                   obstacle_center=[1.0, 0.5], obstacle_half_size=[0.7, 0.7], sensing_radius=3.0)
     p = symbolic.system.parameter_vector({k: v for k, v in values.items() if k in symbolic.system.parameter_names})
     return symbolic, crowd, p, lambda: (rng.uniform(-spread, spread, 2 * n), rng.normal(size=2 * n))
@@ -54,7 +55,7 @@ def assert_same_step(a, b, tol=1e-9, force_tol=None):
 
 
 @pytest.mark.parametrize("formulation", FORMULATIONS)
-@pytest.mark.parametrize("rule", ["none", "right-hand"])
+@pytest.mark.parametrize("rule", ["none", "right-hand", "right-hand-clear"])
 def test_crowd_step_equals_symbolic_law(formulation, rule):
     """Every pair (centralized) or every other agent as a neighbour (K >= N - 1): the same step.
 
@@ -125,6 +126,7 @@ def test_crowd_trajectory_equals_symbolic(tmp_path, formulation):
 
 @pytest.mark.parametrize("formulation, n, rule", [("norm-decentralized", 64, "none"),
                                                   ("component-decentralized", 64, "right-hand"),
+                                                  ("norm-decentralized", 64, "right-hand-clear"),
                                                   ("norm-centralized", 32, "right-hand")])
 def test_python_equals_fmu_cs_in_a_crowd(tmp_path, formulation, n, rule):
     """Robots packed on a ring, every neighbour overlapping at the start: the Python driver and

@@ -280,6 +280,46 @@ def test_right_hand_turn_is_its_formula():
     assert np.linalg.norm(turned) == pytest.approx(1.0) and turned[1] == pytest.approx(-math.sin(1.0))
 
 
+def kept_clear_numpy(v_pref, p, others, velocities, extents, own, margin, gain, max_speed):
+    """"right-hand-clear"'s push as the README writes it, in numpy (v_pref already turned)."""
+    u = v_pref.copy()
+    for q, v, extent in zip(others, velocities, extents):
+        d = q - p
+        distance = np.linalg.norm(d)
+        n = d / distance
+        depth = own + extent + margin - distance
+        u -= np.clip(depth / margin, 0, 1) * max(0.0, n @ (v_pref - v) + gain * depth) * n
+    limit = max(max_speed, np.linalg.norm(v_pref))
+    return u * min(1.0, limit / np.linalg.norm(u))
+
+
+def test_clearance_push_is_its_formula():
+    from gplc_sym.navigation import clearance_push, kept_clear
+    rng = np.random.default_rng(11)
+    n = 5
+    v, p, q, w = ca.SX.sym("v", 2), ca.SX.sym("p", 2), ca.SX.sym("q", 2, n), ca.SX.sym("w", 2, n)
+    extents, own, margin, gain, vmax = (ca.SX.sym(k, s) for k, s in
+                                        (("extents", n), ("own", 1), ("margin", 1), ("gain", 1), ("vmax", 1)))
+    push = sum((clearance_push(v, p, q[:, k], w[:, k], own + extents[k], margin, gain) for k in range(n)),
+               ca.SX.zeros(2))
+    f = ca.Function("clear", [v, p, q, w, extents, own, margin, gain, vmax], [kept_clear(v, push, vmax)])
+    pushed = 0
+    for _ in range(300):
+        args = (rng.normal(size=2), rng.normal(size=2), rng.normal(size=(2, n)) * 2.5, rng.normal(size=(2, n)),
+                rng.uniform(0.3, 1.0, n), rng.uniform(0.3, 1.0), rng.uniform(0.3, 1.5), rng.uniform(0, 3),
+                rng.uniform(0.5, 2))
+        expected = kept_clear_numpy(args[0], args[1], args[2].T, args[3].T, *args[4:])
+        np.testing.assert_allclose(np.array(f(*args)).ravel(), expected, rtol=1e-12, atol=1e-12)
+        pushed += not np.allclose(expected, args[0])
+    assert pushed > 100, "the random neighbours must push"
+    # one neighbour straight ahead, buffers touching, standing still: the agent backs off along
+    # the line at gain * margin, and neither turns nor exceeds its speed
+    out = np.array(f([1.0, 0.0], [0.0, 0.0], np.array([[1.8], [0.0]]) @ np.ones((1, 1)) * [1, 0, 0, 0, 0]
+                     + np.array([[50.0], [0.0]]) @ np.ones((1, n)) * [0, 1, 1, 1, 1], np.zeros((2, n)),
+                     [0.9] * n, 0.9, 1.2, 0.5, 1.5)).ravel()
+    np.testing.assert_allclose(out, [-0.6, 0.0], atol=1e-12)
+
+
 # ---------------------------------------------------------------- a circle obstacle (Section 3 analysis)
 
 OBSTACLE_R, BODY = 2.0, 0.9

@@ -65,7 +65,7 @@ MAX_AGENT_SAMPLES = 2 * 10 ** 7
 # circle_swap_tuning.py's 18 at N = 256 (docs/circle_swap_tuning.md) that brought all 256 robots
 # home without a body contact; the defaults leave 9 behind after a squeeze diverged (README "Scale").
 GPLC_PARAMETERS = {"mass": 10.0, "buffer": 0.9, "omega": 4.0, "zeta": 1.0, "max_speed": 1.5,
-                   "relax_time": 1.0, "deadlock_resolution": "right-hand", "right_hand_angle": 45.0,
+                   "relax_time": 1.0, "deadlock_resolution": "right-hand-clear", "right_hand_angle": 45.0,
                    "engine": "crowd"}
 TARGETS = {"orca_ratio_1024": 1.0, "cbf_speedup_64": 20.0, "gplc_slope": 1.1}
 

@@ -3,8 +3,9 @@
  *
  * One evaluation, O(N) for bounded density (crowd.py's module docstring has the argument):
  *   1. navigation: `preferred` per agent; with the right-hand rule the weights of the agents
- *      within reach (near lists from a uniform grid, candidates summed in index order), then
- *      `navigation`;
+ *      within reach (near lists from a uniform grid, candidates summed in index order), with
+ *      "right-hand-clear" then `turned` and the pushes of the agents within the clearance zone
+ *      (from the same lists, in index order), then `navigation`;
  *   2. decentralized: the K nearest candidates of every agent (neighbours.c, from near lists),
  *      the overlapping ones in index order as the m slots of kernel_m, the per-agent KKT step;
  *      centralized: the overlapping pairs i < j (the grid), their active rows (`pair_rows`),
@@ -74,9 +75,9 @@ typedef struct {
 
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
-    double *f, *v_pref, *p_T, *weight, *qdd, *f_c;
+    double *f, *v_pref, *p_T, *weight, *push, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
-    int *cand, *grid_slot, *grid_start, *grid_item, *grid_cell, *grid_out;
+    int *cand, *clear, *grid_slot, *grid_start, *grid_item, *grid_cell, *grid_out;
     double *grid_scratch;
     int *grid_around, *grid_around_count;
     uint64_t *grid_key;
@@ -134,11 +135,13 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->v_pref = take(&b, NC, sizeof(double));
     wk->p_T = take(&b, NC, sizeof(double));
     wk->weight = take(&b, CROWD_N, sizeof(double));
+    wk->push = take(&b, NC, sizeof(double));
     wk->qdd = take(&b, NC, sizeof(double));
     wk->f_c = take(&b, NC, sizeof(double));
     wk->kin = take(&b, 16 + 10 * (size_t)CROWD_K + 4 * CROWD_M + 3 * (size_t)CROWD_L, sizeof(double));
     wk->kout = take(&b, out_size, sizeof(double));
     wk->cand = take(&b, CROWD_N, sizeof(int));
+    wk->clear = take(&b, CROWD_N, sizeof(int));
     wk->grid_slot = take(&b, (size_t)1 << hash_bits(), sizeof(int));
     wk->grid_start = take(&b, CROWD_N + 1, sizeof(int));
     wk->grid_item = take(&b, CROWD_N, sizeof(int));
@@ -541,17 +544,85 @@ static int weightless(const double *q, const double *qd, const double *v_pref, d
     return dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds || dx * dx + dy * dy > beyond * beyond;
 }
 
-/* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand). */
-static int right_hand_weights(const double *p, const double *q, const double *qd, Work *wk, Sub *s)
+#if CROWD_CLEAR
+/* The larger extent of agent a's buffer. */
+static double extent(const double *p, int a)
+{
+    return fmax(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
+}
+
+/* "right-hand-clear": agent a's v_pref turned by its weight (in place), and the sum of the
+ * pushes of the agents in clear[0..m) (crowd.py's _clearance) into push[2a..]. The candidates
+ * are those within the largest clearance distance; beyond its own, a pair's push is an exact 0,
+ * and those skipped here lie beyond it by a margin far above any rounding. */
+static int keep_clear(const double *p, const double *q, const double *qd, double angle, Work *wk, Sub *s, int a,
+                      int m)
+{
+    double turned[2], push[2], sum[2] = {0, 0};
+    double margin = p[CROWD_P_CLEARANCE_MARGIN + a];
+    int k;
+    s->arg[0] = wk->v_pref + 2 * a;
+    s->arg[1] = &angle;
+    s->arg[2] = wk->weight + a;
+    s->res[0] = turned;
+    if (call(CROWD_FN_TURNED, s)) {
+        return 1;
+    }
+    wk->v_pref[2 * a] = turned[0];
+    wk->v_pref[2 * a + 1] = turned[1];
+    for (k = 0; k < m; k++) {
+        int b = wk->clear[k];
+        double dx = q[2 * b] - q[2 * a], dy = q[2 * b + 1] - q[2 * a + 1];
+        double inner = extent(p, a) + extent(p, b), limit = (inner + margin) * (1 + 1e-12);
+        if (dx * dx + dy * dy > limit * limit) {
+            continue;
+        }
+        s->arg[0] = wk->v_pref + 2 * a;
+        s->arg[1] = q + 2 * a;
+        s->arg[2] = q + 2 * b;
+        s->arg[3] = qd + 2 * b;
+        s->arg[4] = &inner;
+        s->arg[5] = &margin;
+        s->arg[6] = p + CROWD_P_CLEARANCE_GAIN;
+        s->res[0] = push;
+        if (call(CROWD_FN_CLEARANCE, s)) {
+            return 1;
+        }
+        sum[0] += push[0];
+        sum[1] += push[1];
+    }
+    wk->push[2 * a] = sum[0];
+    wk->push[2 * a + 1] = sum[1];
+    return 0;
+}
+#endif
+
+/* sum_j w_j of every agent over the agents within reach, in index order (crowd.py's _right_hand);
+ * with "right-hand-clear" also its pushes (keep_clear), from the same lists: their radius is then
+ * the larger of the reach and the clearance distance. */
+static int right_hand_weights(const double *p, const double *q, const double *qd, double angle, Work *wk, Sub *s)
 {
     Grid g;
-    double reach = 0, r2;
+    double reach = 0, r2, radius, c2 = 0;
     int a, k, status, held;
     for (a = 0; a < CROWD_N; a++) {
         reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
     r2 = reach * reach;
-    status = near_update(&wk->rule, &g, wk, q, reach, RULE_SKIN(reach), &held);
+    radius = reach;
+#if CROWD_CLEAR
+    {
+        double top = 0, margin = 0;
+        for (a = 0; a < CROWD_N; a++) {
+            top = fmax(top, extent(p, a));
+            margin = fmax(margin, p[CROWD_P_CLEARANCE_MARGIN + a]);
+        }
+        c2 = (2 * top + margin) * (1 + 1e-12);
+        radius = fmax(reach, c2);
+        c2 *= c2;
+    }
+#endif
+    status = near_update(&wk->rule, &g, wk, q, radius, RULE_SKIN(radius), &held);
     if (status) {
         return status;
     }
@@ -564,19 +635,22 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         double tx = p_T[0] - q[2 * a], ty = p_T[1] - q[2 * a + 1];
         double beyond = (sqrt(tx * tx + ty * ty) + clearance) * (1 + 1e-12);
         const int *near;
-        int n, m = 0;
+        int n, m = 0, close = 0;
         if (held) {
             near = wk->rule.item + wk->rule.start[a];
             n = wk->rule.start[a + 1] - wk->rule.start[a];
         } else { /* lists too long to keep: the grid's candidates (near_list built it) */
-            n = grid_near(&g, wk, q, a, near_listed(reach, RULE_SKIN(reach)), 0, wk->cand);
+            n = grid_near(&g, wk, q, a, near_listed(radius, RULE_SKIN(radius)), 0, wk->cand);
             sort_ints(wk->cand, n);
             near = wk->cand;
         }
         for (k = 0; k < n; k++) { /* the agents within reach, then weightless's cut */
             int b = near[k];
-            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1];
-            if (dx * dx + dy * dy <= r2 && !weightless(q, qd, wk->v_pref + 2 * a, beyond, a, b)) {
+            double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1], d2 = dx * dx + dy * dy;
+            if (d2 <= c2) {
+                wk->clear[close++] = b;
+            }
+            if (d2 <= r2 && !weightless(q, qd, wk->v_pref + 2 * a, beyond, a, b)) {
                 wk->cand[m++] = b;
             }
         }
@@ -596,6 +670,14 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
             sum += w;
         }
         wk->weight[a] = sum;
+#if CROWD_CLEAR
+        if (keep_clear(p, q, qd, angle, wk, s, a, close)) {
+            return 1;
+        }
+#else
+        (void)close;
+        (void)angle;
+#endif
     }
     return 0;
 }
@@ -620,13 +702,13 @@ static int navigation(const double *p, double t, const double *q, const double *
         }
     }
 #if CROWD_RIGHT_HAND
+    angle = p[CROWD_P_RIGHT_HAND_ANGLE] * PI / 180;
     {
-        int status = right_hand_weights(p, q, qd, wk, s);
+        int status = right_hand_weights(p, q, qd, angle, wk, s);
         if (status) {
             return status;
         }
     }
-    angle = p[CROWD_P_RIGHT_HAND_ANGLE] * PI / 180;
 #endif
     for (a = 0; a < CROWD_N; a++) {
         s->arg[0] = p + CROWD_P_MASS + a;
@@ -634,8 +716,13 @@ static int navigation(const double *p, double t, const double *q, const double *
         s->arg[2] = wk->v_pref + 2 * a;
         s->arg[3] = p + CROWD_P_RELAX_TIME + a;
         s->arg[4] = p + CROWD_P_HAS_TARGET + a;
-        s->arg[5] = &angle;              /* read by the right-hand rule's navigation only */
+#if CROWD_CLEAR /* v_pref is turned already (keep_clear) */
+        s->arg[5] = wk->push + 2 * a;
+        s->arg[6] = p + CROWD_P_MAX_SPEED + a;
+#else
+        s->arg[5] = &angle; /* read by the right-hand rule's navigation only */
         s->arg[6] = wk->weight + a;
+#endif
         s->res[0] = wk->f + 2 * a;
         if (call(CROWD_FN_NAVIGATION, s)) {
             return 1;

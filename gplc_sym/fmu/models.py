@@ -197,12 +197,13 @@ def _crowd_config(law: Law, kind: str, identifier: str, functions: list[ca.Funct
     """crowd_config.h: what crowd.c needs to know of one crowd law (crowd.c's header)."""
     st, controller = law.controller.structure, law.controller
     slices = controller.system.parameter_slices()
-    role = {role: f"{controller.prefix}_{role}" for role in ("preferred", "right_hand", "navigation", "pair_rows",
-                                                            "obstacle_rows")}
+    role = {role: f"{controller.prefix}_{role}" for role in ("preferred", "right_hand", "turned", "clearance",
+                                                            "navigation", "pair_rows", "obstacle_rows")}
     macros = {
         "CROWD_N": st.n_agents, "CROWD_K": st.slots if st.decentralized else 0, "CROWD_M": st.n_obstacles,
         "CROWD_L": st.n_knots, "CROWD_NORM": int(st.formulation in NORM_FORMULATIONS),
-        "CROWD_DECENTRALIZED": int(st.decentralized), "CROWD_RIGHT_HAND": int(st.deadlock_resolution == "right-hand"),
+        "CROWD_DECENTRALIZED": int(st.decentralized), "CROWD_RIGHT_HAND": int(st.right_hand),
+        "CROWD_CLEAR": int(st.keeps_clear),
         "CROWD_SENSING": int(st.sensing and st.decentralized), "CROWD_CONTROLLER": int(kind == "controller"),
         "CROWD_RPP": 1 if st.formulation in NORM_FORMULATIONS else 2,
     }

@@ -150,6 +150,8 @@ AGENT_PARAMETERS = {  # name in the agent System: (description, unit)
     "relax_time": ("relaxation time of the navigation force", "s"),
     "right_hand_angle": ("largest right-hand turn of the preferred velocity", "deg"),
     "right_hand_range": ("reach of the right-hand rule", "m"),
+    "clearance_gain": ("speed of backing out of the clearance zone per metre inside it", "1/s"),
+    "clearance_margin": ("width of the clearance zone beyond touching buffers", "m"),
     "obstacle_center": ("centre of the obstacle", "m"),
     "obstacle_half_size": ("half-size of the obstacle (a circle's radius in half_x)", "m"),
     "sensing_radius": ("distance within which a decentralized agent sees others", "m"),
@@ -159,9 +161,9 @@ AGENT_PARAMETERS = {  # name in the agent System: (description, unit)
     "velocity_noise": ("standard deviation of the velocity the law measures, per axis", "m/s"),
     "seed": ("seed of the noise draws (an integer below 2^53)", None),
 }
-SCALAR_PARAMETERS = ("omega", "zeta", "right_hand_angle", "sensing_radius", "seed")
+SCALAR_PARAMETERS = ("omega", "zeta", "right_hand_angle", "clearance_gain", "sensing_radius", "seed")
 POSITIVE = ("mass", "buffer", "omega", "zeta", "max_speed", "relax_time", "right_hand_angle", "right_hand_range",
-            "obstacle_half_size", "sensing_radius", "model_mass")
+            "clearance_margin", "obstacle_half_size", "sensing_radius", "model_mass")
 AGENTS, SYSTEM = Naming(True), Naming(False)
 
 
