@@ -320,6 +320,30 @@ def test_clearance_push_is_its_formula():
     np.testing.assert_allclose(out, [-0.6, 0.0], atol=1e-12)
 
 
+@pytest.mark.parametrize("engine", ["symbolic", "crowd"])
+def test_neighbours_at_close_goals_settle_where_pull_and_push_balance(write, engine):
+    """Two robots at rest on goals s = 2.4 m apart, inside each other's clearance zone (inner
+    1.8 + margin 1.2 = 3 m): each backs out by delta until the pull (delta / relax_time, toward
+    the other) equals the push, clip(depth / margin) (delta / relax_time + gain depth), with
+    depth = 3 - (s + 2 delta). That is a quadratic in delta; its root in (0, 0.3) is where
+    both robots stop (the other stands beyond the target, so the rule does not turn them, and
+    the buffers never touch: no row, the navigation force alone)."""
+    s, tau, gain, margin, inner = 2.4, 0.5, 2.0, 1.2, 1.8
+    # delta / tau (1 - depth / margin) = gain depth^2 / margin, depth = inner + margin - s - 2 delta
+    c0 = inner + margin - s
+    roots = np.roots([-4 * gain / margin + 2 / (tau * margin),
+                      1 / tau - c0 / (tau * margin) + 4 * gain * c0 / margin, -gain * c0 ** 2 / margin])
+    delta = float(next(r.real for r in roots if abs(r.imag) < 1e-12 and 0 < r.real < c0 / 2))
+    agents = [agent((-s / 2, 0.0), (-s / 2, 0.0)), agent((s / 2, 0.0), (s / 2, 0.0))]
+    path = write(scenario_text(agents, duration=30.0, step=0.01, output_interval=0.5, relax_time=tau,
+                               deadlock_resolution="right-hand-clear", engine=engine))
+    samples = run(path)
+    end = positions(samples)[-1]
+    np.testing.assert_allclose(end, [[-s / 2 - delta, 0.0], [s / 2 + delta, 0.0]], atol=1e-9)
+    assert samples.active_count.max() == 0
+    assert 0.05 < delta < 0.2  # an offset far above the tolerance
+
+
 # ---------------------------------------------------------------- a circle obstacle (Section 3 analysis)
 
 OBSTACLE_R, BODY = 2.0, 0.9
@@ -589,6 +613,14 @@ BAD = {
         scenario_text([agent((0, 0), (5, 0), radius=1.0)]), "agents[0].radius"),
     "default radius larger than the buffer": (
         scenario_text([agent((0, 0), (5, 0))], radius=1.0), "parameters.radius"),
+    "unknown deadlock resolution": (
+        scenario_text([agent((0, 0), (5, 0))], deadlock_resolution="left-hand"), "parameters.deadlock_resolution"),
+    "negative clearance gain": (
+        scenario_text([agent((0, 0), (5, 0))], deadlock_resolution="right-hand-clear", clearance_gain=-1.0),
+        "parameters.clearance_gain"),
+    "zero clearance margin": (
+        scenario_text([agent((0, 0), (5, 0), clearance_margin=0.0)], deadlock_resolution="right-hand-clear"),
+        "agents[0].clearance_margin"),
 }
 
 
