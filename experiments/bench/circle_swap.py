@@ -18,7 +18,8 @@ public API on the same task, and writes into DIR (default experiments/bench/resu
 
 GPLC, exactly: the task is written as a scenario TOML (format of experiments/scenarios/
 circle16.toml: norm-decentralized, step = dt = 0.05 s, mass 10, buffer 0.9 m, omega 4, zeta 1,
-max_speed 1.5, relax_time 1.0, right-hand deadlock resolution at 45 degrees, engine "crowd" (the
+max_speed 1.5, relax_time 1.0, "right-hand-clear" deadlock resolution at 45 degrees (clearance
+gain and margin at their defaults, 2 1/s and 1.2 m), engine "crowd" (the
 O(N) engine at every N, also at 16 where "auto" would pick the symbolic one), radius 0.5 m and goal_tolerance
 0.05 m for the measures, duration = the baselines' time limit rounded up to whole output
 intervals), loaded with gplc_sym.scenario.load_scenario, derived with gplc_sym.laws.law_of
@@ -64,6 +65,8 @@ MAX_AGENT_SAMPLES = 2 * 10 ** 7
 # right_hand_angle 45 (default 75) and relax_time 1.0 (0.5 elsewhere): one of the three settings of
 # circle_swap_tuning.py's 18 at N = 256 (docs/circle_swap_tuning.md) that brought all 256 robots
 # home without a body contact; the defaults leave 9 behind after a squeeze diverged (README "Scale").
+# "right-hand-clear" (the rule plus the clearance push) because the plain rule's squeezes diverge
+# at N = 1024 (991 of 1024 home, 7 contacts; README "Scale").
 GPLC_PARAMETERS = {"mass": 10.0, "buffer": 0.9, "omega": 4.0, "zeta": 1.0, "max_speed": 1.5,
                    "relax_time": 1.0, "deadlock_resolution": "right-hand-clear", "right_hand_angle": 45.0,
                    "engine": "crowd"}

@@ -80,6 +80,13 @@ def run(n: int, formulation: str, check_every: int, progress_every: int, steps: 
             "check_every": check_every, "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024.0}
 
 
+def _value(text: str) -> float | str:
+    try:
+        return float(text)
+    except ValueError:
+        return text
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--n", type=int, default=10000)
@@ -88,9 +95,10 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--progress-every", type=int, default=5000, help="steps between progress lines")
     ap.add_argument("--steps", type=int, default=None, help="stop after this many steps (default: the whole swap)")
     ap.add_argument("--set", nargs="+", default=[], metavar="KEY=VALUE",
-                    help="override circle_swap.py's GPLC parameters (a number), e.g. sensing_radius=5")
+                    help="override circle_swap.py's GPLC parameters (a number or a word), e.g. sensing_radius=5 "
+                         "or deadlock_resolution=right-hand")
     args = ap.parse_args(argv)
-    parameters = {k: float(v) for k, v in (item.split("=", 1) for item in args.set)}
+    parameters = {k: _value(v) for k, v in (item.split("=", 1) for item in args.set)}
     print(json.dumps(run(args.n, args.formulation, args.check_every, args.progress_every, args.steps, parameters)))
     return 0
 
