@@ -141,8 +141,14 @@ def clearance_push(v_pref: ca.SX, p: ca.SX, q: ca.SX, v_other: ca.SX, inner: ca.
 
 def kept_clear(v_pref: ca.SX, push: ca.SX, max_speed: ca.SX) -> ca.SX:
     """v_pref less the summed clearance_push, no faster than max_speed or v_pref itself: pushes
-    from several sides never make an agent rush."""
-    return saturate(v_pref - push, ca.fmax(max_speed, ca.norm_2(v_pref)))
+    from several sides never make an agent rush.
+
+    The cap is x min(1, limit / |x|) (limit > 0; |x| = 0 gives 0), written with fmin rather
+    than saturate's comparison: an agent cruising at max_speed without a push sits exactly on
+    the cap, and a comparison there would be an event indicator at zero that a model-exchange
+    solver stops at again and again (200 times slower on the 8-robot swap)."""
+    x = v_pref - push
+    return x * ca.fmin(1, ca.fmax(max_speed, ca.norm_2(v_pref)) / ca.norm_2(x))
 
 
 def navigation_force(mass: ca.SX, v: ca.SX, v_pref: ca.SX, relax_time: ca.SX, has_target: ca.SX) -> ca.SX:
