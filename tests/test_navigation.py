@@ -315,7 +315,7 @@ def test_clearance_push_is_its_formula():
     # the cap is no comparison: an agent cruising at max_speed sits on it, and a comparison there
     # would be a model-exchange event indicator at zero
     from gplc_sym.relations import find_relations
-    assert find_relations([kept_clear(v, push, vmax)]) == []
+    assert find_relations([kept_clear(v, ca.SX.sym("push", 2), vmax)]) == []
     # one neighbour straight ahead, buffers touching, standing still: the agent backs off along
     # the line at gain * margin, and neither turns nor exceeds its speed
     out = np.array(f([1.0, 0.0], [0.0, 0.0], np.array([[1.8], [0.0]]) @ np.ones((1, 1)) * [1, 0, 0, 0, 0]
