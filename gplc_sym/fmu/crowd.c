@@ -75,7 +75,7 @@ typedef struct {
 
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
-    double *f, *v_pref, *p_T, *weight, *push, *qdd, *f_c;
+    double *f, *v_pref, *p_T, *weight, *push, *extent, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
     int *cand, *clear, *grid_slot, *grid_start, *grid_item, *grid_cell, *grid_out;
     double *grid_scratch;
@@ -136,6 +136,7 @@ static size_t carve(Work *wk, unsigned char *base)
     wk->p_T = take(&b, NC, sizeof(double));
     wk->weight = take(&b, CROWD_N, sizeof(double));
     wk->push = take(&b, NC, sizeof(double));
+    wk->extent = take(&b, CROWD_N, sizeof(double));
     wk->qdd = take(&b, NC, sizeof(double));
     wk->f_c = take(&b, NC, sizeof(double));
     wk->kin = take(&b, 16 + 10 * (size_t)CROWD_K + 4 * CROWD_M + 3 * (size_t)CROWD_L, sizeof(double));
@@ -545,12 +546,6 @@ static int weightless(const double *q, const double *qd, const double *v_pref, d
 }
 
 #if CROWD_CLEAR
-/* The larger extent of agent a's buffer. */
-static double extent(const double *p, int a)
-{
-    return fmax(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
-}
-
 /* "right-hand-clear": agent a's v_pref turned by its weight (in place), and the sum of the
  * pushes of the agents in clear[0..m) (crowd.py's _clearance) into push[2a..]. The candidates
  * are those within the largest clearance distance; beyond its own, a pair's push is an exact 0,
@@ -573,7 +568,7 @@ static int keep_clear(const double *p, const double *q, const double *qd, double
     for (k = 0; k < m; k++) {
         int b = wk->clear[k];
         double dx = q[2 * b] - q[2 * a], dy = q[2 * b + 1] - q[2 * a + 1];
-        double inner = extent(p, a) + extent(p, b), limit = (inner + margin) * (1 + 1e-12);
+        double inner = wk->extent[a] + wk->extent[b], limit = (inner + margin) * (1 + 1e-12);
         if (dx * dx + dy * dy > limit * limit) {
             continue;
         }
@@ -613,8 +608,9 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
 #if CROWD_CLEAR
     {
         double top = 0, margin = 0;
-        for (a = 0; a < CROWD_N; a++) {
-            top = fmax(top, extent(p, a));
+        for (a = 0; a < CROWD_N; a++) { /* every agent's larger buffer extent, kept for keep_clear */
+            wk->extent[a] = fmax(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
+            top = fmax(top, wk->extent[a]);
             margin = fmax(margin, p[CROWD_P_CLEARANCE_MARGIN + a]);
         }
         c2 = (2 * top + margin) * (1 + 1e-12);

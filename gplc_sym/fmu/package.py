@@ -56,10 +56,12 @@ NAME_FIELDS = 3  # model.h's MODEL_NAME_FIELDS
 #   so the CasADi entry points of two FMUs in one process cannot collide.
 # -ffp-contract=off: no fused multiply-add, whatever the compiler's default (clang, arm64), so
 #   the FMU's RK4 matches the Python reference to the last bit the arithmetic allows.
+# -fno-math-errno: sqrt and friends need not set errno (nothing reads it), so the compiler emits
+#   the instruction without a library fallback; results are the same bits.
 # -Wall -Wextra -Werror: a warning is a build failure, in the wrapper and in generated code.
 # -Wpedantic: no GNU extension slips into what is promised as C99 (fmu_runner.c converts dlsym's
 #   result by memcpy for it; CasADi's generated C passes as it is).
-_FLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off",
+_FLAGS = ("-std=c99", "-O2", "-fPIC", "-fvisibility=hidden", "-ffp-contract=off", "-fno-math-errno",
           "-Wall", "-Wextra", "-Wpedantic", "-Werror")
 # CasADi keeps the fixed signature (arg, res, iw, w, mem) for every generated function and
 # `<f>_release(int mem)`, used or not; no CodeGenerator option removes the unused ones. The

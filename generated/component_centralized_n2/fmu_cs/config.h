@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{abf1a8d4-e283-5de4-9f4a-24f0d6c4b1f8}"
+#define MODEL_GUID "{4e026ace-1bcd-595a-b67c-60a62cb899d0}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{475061f0-9e11-5249-9fa9-a433daf014b5}"
+#define MODEL_GUID "{fb28381f-c0f3-5983-b9b3-864264eb9c99}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

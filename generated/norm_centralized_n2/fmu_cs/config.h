@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{5cf66d5f-d7ab-5c2d-817c-a28a467d5489}"
+#define MODEL_GUID "{e7a59759-1786-5662-8b23-7232bd7ba695}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9
