@@ -141,17 +141,18 @@ def test_python_equals_fmu_cs_in_a_crowd(tmp_path, formulation, n, rule):
         np.testing.assert_array_equal(getattr(fmu, name), getattr(python, name), err_msg=name)
 
 
-def test_python_equals_fmu_cs_in_a_pile_beyond_the_near_lists(tmp_path):
+@pytest.mark.parametrize("rule", ["right-hand", "right-hand-clear"])
+def test_python_equals_fmu_cs_in_a_pile_beyond_the_near_lists(tmp_path, rule):
     """300 robots on a 0.4 m lattice: the C driver's near lists (crowd.c: 64 N + 64 entries of
     radius 1.8 + 2 x 0.225 m for the neighbour search, 256 N + 64 of radius 11.7 + 2 x 0.73 m for
-    the right-hand rule) do not fit, so it searches without them while the pile is that dense; the
-    run is still the Python driver's."""
+    the right-hand rule and the clearance pushes) do not fit, so it searches without them while
+    the pile is that dense; the run is still the Python driver's."""
     side, spacing, n = 18, 0.4, 300
     start = np.array([[spacing * (i % side), spacing * (i // side)] for i in range(n)])
     d = np.hypot(*(start[:, None] - start[None]).transpose(2, 0, 1))
     assert (d <= 2.25).sum() - n > 64 * n + 64 and (d <= 13.16).sum() - n > 256 * n + 64
     agents = [{"position": list(p), "velocity": [0.0, 0.0], "goal": [20.0 - p[0], p[1]]} for p in start.tolist()]
-    data = {**swap(n, "norm-decentralized", 1.0, 0.75, rule="right-hand"), "agents": agents}
+    data = {**swap(n, "norm-decentralized", 1.0, 0.75, rule=rule), "agents": agents}
     python = run(tmp_path, data, "python", "python")
     fmu = run(tmp_path, data, "fmu-cs", "fmu")
     assert python.active_count.max() >= n * 8  # K = 8 rows per robot
