@@ -41,8 +41,8 @@ from .agents import norm_pair, pair_rows
 from .formulations import Structure, agent_kernel, parameters_system
 from .groups import connected_groups, solve_group
 from .kkt import StepResult
-from .navigation import (clearance_push, kept_clear, navigation_force, path_state, preferred_velocity, right_hand_weight,
-                         turned)
+from .navigation import (clearance_push, kept_clear, navigation_force, path_state, preferred_velocity,
+                         right_hand_weight, turned)
 from .neighbours import search
 
 OVERLAP_MARGIN = 1e-12
@@ -62,27 +62,27 @@ def navigation_functions(structure: Structure) -> dict[str, ca.Function]:
     names = ["mass", "v", "v_pref", "relax_time", "has_target"]
     inputs = [mass, v, v_pref, relax, has_target]
     q, v_other = ca.SX.sym("q", 2), ca.SX.sym("v_other", 2)
-    v_turned = v_pref
+    v_goal = v_pref  # the velocity f_nav pulls toward
     if structure.right_hand:
         target, reach, clearance = ca.SX.sym("p_T", 2), ca.SX.sym("reach"), ca.SX.sym("clearance")
         w = right_hand_weight(v_pref, p, q, v_other, reach, ca.norm_2(target - p), clearance)
         out["right_hand"] = _function(f"{prefix}_right_hand", [v_pref, p, target, clearance, reach, q, v_other],
                                         [w], ["v_pref", "p", "p_T", "clearance", "reach", "q", "v_other"], ["w"])
         angle, weight = ca.SX.sym("angle"), ca.SX.sym("weight")
-        v_turned = turned(v_pref, angle, weight)
+        v_goal = turned(v_pref, angle, weight)
     if structure.keeps_clear:  # turned first (every pair's push needs it), then pushed
-        out["turned"] = _function(f"{prefix}_turned", [v_pref, angle, weight], [v_turned],
+        out["turned"] = _function(f"{prefix}_turned", [v_pref, angle, weight], [v_goal],
                                     ["v_pref", "angle", "weight"], ["v_turned"])
         inner, margin, gain, push = ca.SX.sym("inner"), ca.SX.sym("margin"), ca.SX.sym("gain"), ca.SX.sym("push", 2)
         out["clearance"] = _function(f"{prefix}_clearance", [v_pref, p, q, v_other, inner, margin, gain],
                                        [clearance_push(v_pref, p, q, v_other, inner, margin, gain)],
                                        ["v_turned", "p", "q", "v_other", "inner", "margin", "gain"], ["push"])
-        v_turned = kept_clear(v_pref, push, max_speed)
+        v_goal = kept_clear(v_pref, push, max_speed)  # v_pref is the turned velocity here
         inputs, names = [*inputs, push, max_speed], [*names, "push", "max_speed"]
     elif structure.right_hand:
         inputs, names = [*inputs, angle, weight], [*names, "angle", "weight"]
     out["navigation"] = _function(f"{prefix}_navigation", inputs,
-                                    [navigation_force(mass, v, v_turned, relax, has_target)], names, ["f"])
+                                    [navigation_force(mass, v, v_goal, relax, has_target)], names, ["f"])
     return out
 
 

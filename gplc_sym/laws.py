@@ -94,8 +94,8 @@ def _agent_law(scenario) -> Law:
     mass = np.array([a.mass for a in agents], float)
     buffer = np.array([a.buffer for a in agents], float).reshape(-1, 2)
     per_agent = {key: np.array([getattr(a, key) for a in agents], float)
-                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range", "clearance_margin",
-                             "model_mass", "force_noise", "position_noise", "velocity_noise")}
+                 for key in ("max_speed", "relax_time", "radius", "goal_tolerance", "right_hand_range",
+                             "clearance_margin", "model_mass", "force_noise", "position_noise", "velocity_noise")}
     path = np.array([padded_knots(a.goal, a.leader, L) for a in agents], float).reshape(len(agents), L, 3)
     has_target = np.array([a.has_target for a in agents], float)
     obstacles = scenario.obstacles

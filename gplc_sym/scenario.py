@@ -39,7 +39,8 @@ NAVIGATION_KEYS = ("max_speed", "relax_time", "goal_tolerance", "radius", "right
 NOISE_KEYS = ("force_noise", "position_noise", "velocity_noise")
 """Standard deviations of the disturbance and of the measurement errors (SPEC 9), >= 0."""
 PARAMETER_KEYS = ("mass", "buffer", "omega", "zeta", *NAVIGATION_KEYS, "max_neighbours", "sensing_radius",
-                  "deadlock_resolution", "right_hand_angle", "clearance_gain", *NOISE_KEYS, "model_mass", "seed", "engine")
+                  "deadlock_resolution", "right_hand_angle", "clearance_gain", *NOISE_KEYS, "model_mass", "seed",
+                  "engine")
 AGENT_KEYS = ("position", "velocity", "mass", "buffer", "goal", "leader", *NAVIGATION_KEYS, *NOISE_KEYS,
               "model_mass")
 OBSTACLE_KEYS = {"circle": ("kind", "center", "radius"), "rectangle": ("kind", "center", "half_size")}
