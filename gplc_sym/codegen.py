@@ -64,6 +64,7 @@ def generate_bundle(functions: Sequence[ca.Function], name: str, banner: str) ->
             for suffix in ("c", "h")
         }
     _check_self_contained(texts[f"{name}.c"], name)
+    texts[f"{name}.c"] = inline_min_max(texts[f"{name}.c"])
     comment = banner_comment(banner)
     return {file: comment + text for file, text in texts.items()}
 
@@ -89,6 +90,23 @@ def write_bundle(functions: Sequence[ca.Function], directory: Path, name: str, b
             path.write_bytes(data)
         paths.append(path)
     return paths
+
+
+# CasADi's casadi_fmax / casadi_fmin call libm's fmax / fmin in C99, and no compiler inlines
+# those without -ffinite-math-only (their rule for NaN is not the processor's max). Written out
+# as the rule CasADi's own evaluation follows (NaN only when both are NaN; a tie gives x), they
+# compile to a few instructions instead of a call that spills every live register (3 % of the
+# crowd FMU's step at N = 64), and the C then also agrees with CasADi on ties of signed zeros,
+# where glibc's fmax gives y (a test checks every case).
+_LIBM_MIN_MAX = {"return fmax(x, y);": "return x >= y || y != y ? x : y;",
+                 "return fmin(x, y);": "return x <= y || y != y ? x : y;"}
+
+
+def inline_min_max(code: str) -> str:
+    """The bundle's C with casadi_fmax / casadi_fmin written out (see _LIBM_MIN_MAX)."""
+    for call, rule in _LIBM_MIN_MAX.items():
+        code = code.replace(call, rule)
+    return code
 
 
 def banner_comment(banner: str) -> str:

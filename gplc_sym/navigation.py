@@ -87,17 +87,20 @@ def right_hand_turn(v_pref: ca.SX, p: ca.SX, others: Sequence[ca.SX], angle: ca.
     """
     remaining = None if target is None else ca.norm_2(target - p)
     velocities = velocities if velocities is not None else [ca.SX.zeros(2)] * len(others)
-    weight = ca.SX(0)
+    weight, speed = ca.SX(0), ca.norm_2(v_pref)
     for q, v_other in zip(others, velocities):
-        weight += right_hand_weight(v_pref, p, q, v_other, reach, remaining, clearance)
+        weight += right_hand_weight(v_pref, p, q, v_other, reach, remaining, clearance, speed)
     return turned(v_pref, angle, weight)
 
 
 def right_hand_weight(v_pref: ca.SX, p: ca.SX, q: ca.SX, v_other: ca.SX, reach: ca.SX,
-                      remaining: ca.SX | None = None, clearance: ca.SX | float = 1.0) -> ca.SX:
+                      remaining: ca.SX | None = None, clearance: ca.SX | float = 1.0,
+                      speed: ca.SX | None = None) -> ca.SX:
     """w_j of right_hand_turn for the other agent at q moving with v_other (0 beyond `reach`), so
-    a crowd's sum needs only the agents within reach; remaining = |p_T - p| (None: b_j = 1)."""
-    speed = ca.norm_2(v_pref)
+    a crowd's sum needs only the agents within reach; remaining = |p_T - p| (None: b_j = 1).
+    speed = |v_pref| (None: computed here): a crowd computes it, and remaining, once per agent
+    rather than once per pair, with the same arithmetic."""
+    speed = ca.norm_2(v_pref) if speed is None else speed
     d = q - p
     distance = ca.norm_2(d)
     closing = ca.dot(d, v_pref - v_other) / ca.if_else(distance * speed > 0, distance * speed, 1)

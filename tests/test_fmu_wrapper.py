@@ -167,6 +167,43 @@ def test_bundle_needs_exactly_its_extra_flag(tmp_path):
     assert strict.returncode != 0 and "unused parameter" in strict.stderr
 
 
+def test_written_out_fmax_and_fmin_equal_libm_and_casadi_bit_for_bit(tmp_path):
+    """The bundle's casadi_fmax / casadi_fmin (codegen.inline_min_max) give CasADi's own value (the
+    python backend's), sign of zero and NaN included, for ties, infinities and random doubles;
+    libm's too, but for a tie of signed zeros, where glibc gives the second argument."""
+    x, y = ca.SX.sym("x"), ca.SX.sym("y")
+    function = ca.Function("toy_minmax", [x, y], [ca.fmax(x, y), ca.fmin(x, y)])
+    files = generate_bundle([function], "toy_minmax", "test")
+    assert "fmax(x, y)" not in files["toy_minmax.c"] and "fmin(x, y)" not in files["toy_minmax.c"]
+    for file, text in files.items():
+        (tmp_path / file).write_text(text)
+    library = tmp_path / "toy_minmax.so"
+    subprocess.run(["cc", *compile_flags(bundle=True), "-fvisibility=default", "-shared", str(tmp_path / "toy_minmax.c"),
+                    "-o", str(library),
+                    "-lm"], check=True)
+    generated = ctypes.CDLL(str(library)).toy_minmax
+    libm = ctypes.CDLL("libm.so.6")
+    libm.fmax.restype = libm.fmin.restype = ctypes.c_double
+    libm.fmax.argtypes = libm.fmin.argtypes = [ctypes.c_double, ctypes.c_double]
+    special = [0.0, -0.0, 1.0, -1.0, 5e-324, math.inf, -math.inf, math.nan]
+    rng = np.random.default_rng(7)
+    pairs = [(a, b) for a in special for b in special] + [tuple(v) for v in rng.normal(size=(200, 2))]
+    pairs += [(a, a) for a, _ in pairs[-50:]]
+    bits = lambda v: "nan" if math.isnan(v) else np.float64(v).tobytes()
+    for a, b in pairs:
+        inputs = (ctypes.c_double * 2)(a, b)
+        out = (ctypes.c_double * 2)()
+        arg = (ctypes.POINTER(ctypes.c_double) * 2)(ctypes.pointer(ctypes.c_double.from_buffer(inputs, 0)),
+                                                     ctypes.pointer(ctypes.c_double.from_buffer(inputs, 8)))
+        res = (ctypes.POINTER(ctypes.c_double) * 2)(ctypes.pointer(ctypes.c_double.from_buffer(out, 0)),
+                                                     ctypes.pointer(ctypes.c_double.from_buffer(out, 8)))
+        assert generated(arg, res, None, None, 0) == 0
+        casadi_max, casadi_min = (float(v) for v in function(a, b))
+        assert bits(out[0]) == bits(casadi_max) and bits(out[1]) == bits(casadi_min), (a, b)
+        signed_zeros = a == b == 0 and math.copysign(1, a) != math.copysign(1, b)
+        assert signed_zeros != (bits(out[0]) == bits(libm.fmax(a, b)) and bits(out[1]) == bits(libm.fmin(a, b)))
+
+
 # ---------------------------------------------------------------- the FMU files
 
 @pytest.mark.parametrize("kind", BUILT)

@@ -75,7 +75,7 @@ typedef struct {
 
 /* Every array of one evaluation, carved from the work vector. */
 typedef struct {
-    double *f, *v_pref, *p_T, *weight, *push, *extent, *qdd, *f_c;
+    double *f, *v_pref, *speed, *remaining, *weight, *push, *extent, *qdd, *f_c;
     double *kin, *kout;          /* a generated function's inputs and outputs */
     int *cand, *clear, *grid_slot, *grid_start, *grid_item, *grid_cell, *grid_out;
     double *grid_scratch;
@@ -133,7 +133,8 @@ static size_t carve(Work *wk, unsigned char *base)
     size_t out_size = 2 + AGENT_ROWS + 2 + AGENT_ROWS + 1 + AGENT_ROWS + 2 + 1 + 16;
     wk->f = take(&b, NC, sizeof(double));
     wk->v_pref = take(&b, NC, sizeof(double));
-    wk->p_T = take(&b, NC, sizeof(double));
+    wk->speed = take(&b, CROWD_N, sizeof(double));
+    wk->remaining = take(&b, CROWD_N, sizeof(double));
     wk->weight = take(&b, CROWD_N, sizeof(double));
     wk->push = take(&b, NC, sizeof(double));
     wk->extent = take(&b, CROWD_N, sizeof(double));
@@ -226,6 +227,19 @@ static void sort_ints(int *v, int n)
     }
 }
 
+/* fmax and fmin written out as codegen.py writes them in generated C (NaN only when both are):
+   libm's are calls that no compiler inlines without -ffinite-math-only, and the driver takes a
+   few per agent and evaluation. */
+static double larger(double x, double y)
+{
+    return x >= y || y != y ? x : y;
+}
+
+static double smaller(double x, double y)
+{
+    return x <= y || y != y ? x : y;
+}
+
 /* A uniform grid of cells of side h, a little over half the query radius r (a query scans 5 x 5
  * cells, 25/4 r^2 instead of 3 x 3 cells' 9 r^2, for the disc's pi r^2), hashed, so that only
  * occupied cells cost time and memory: an agent that strays far from the crowd (a robot sent to
@@ -286,8 +300,8 @@ static double box_edge(const double *q, int axis, double h, double *scratch)
     double lo = q[axis], hi = q[axis];
     int a;
     for (a = 1; a < CROWD_N; a++) {
-        lo = fmin(lo, q[2 * a + axis]);
-        hi = fmax(hi, q[2 * a + axis]);
+        lo = smaller(lo, q[2 * a + axis]);
+        hi = larger(hi, q[2 * a + axis]);
     }
     if (hi - lo <= GRID_CELLS * h) {
         return lo;
@@ -295,7 +309,7 @@ static double box_edge(const double *q, int axis, double h, double *scratch)
     for (a = 0; a < CROWD_N; a++) {
         scratch[a] = q[2 * a + axis];
     }
-    return fmax(lo, kth_smallest(scratch, CROWD_N, CROWD_N / 2) - GRID_CELLS / 2 * h);
+    return larger(lo, kth_smallest(scratch, CROWD_N, CROWD_N / 2) - GRID_CELLS / 2 * h);
 }
 
 /* The cell (cx, cy) of `key`, or -1 - the free slot it would take (open addressing, at most
@@ -514,8 +528,8 @@ static double overlap_distance(const double *r)
     double top_x = 0, top_y = 0;
     int a;
     for (a = 0; a < CROWD_N; a++) {
-        top_x = a ? fmax(top_x, r[2 * a]) : r[0];
-        top_y = a ? fmax(top_y, r[2 * a + 1]) : r[1];
+        top_x = a ? larger(top_x, r[2 * a]) : r[0];
+        top_y = a ? larger(top_y, r[2 * a + 1]) : r[1];
     }
 #if CROWD_NORM
     (void)top_y;
@@ -531,20 +545,6 @@ static int call(crowd_fn fn, Sub *s)
 }
 
 #if CROWD_L > 0 && CROWD_RIGHT_HAND
-/* Whether agent b's weight for agent a is certainly an exact 0, so that skipping it leaves the
- * sum bit for bit as it is: b is not closing in on a (d . (v_pref - v_b) < 0, w_j's clip) or lies
- * beyond a's target (|d| > beyond = (|p_T - p| + l)(1 + 1e-12), b_j's clip, computed once per
- * agent). The margins (1e-12 relative) exceed any rounding of the generated function's own
- * arithmetic, so only clear cases are skipped; most candidates within reach are such cases
- * (beside, behind, or around an agent at its goal). */
-static int weightless(const double *q, const double *qd, const double *v_pref, double beyond, int a, int b)
-{
-    double dx = q[2 * b] - q[2 * a], dy = q[2 * b + 1] - q[2 * a + 1];
-    double ex = v_pref[0] - qd[2 * b], ey = v_pref[1] - qd[2 * b + 1];
-    double speeds = fabs(v_pref[0]) + fabs(v_pref[1]) + fabs(qd[2 * b]) + fabs(qd[2 * b + 1]);
-    return dx * ex + dy * ey < -1e-12 * (fabs(dx) + fabs(dy)) * speeds || dx * dx + dy * dy > beyond * beyond;
-}
-
 #if CROWD_CLEAR
 /* "right-hand-clear": agent a's v_pref turned by its weight (in place), and the sum of the
  * pushes of the agents in clear[0..m) (crowd.py's _clearance) into push[2a..]. The candidates
@@ -598,10 +598,10 @@ static int keep_clear(const double *p, const double *q, const double *qd, double
 static int right_hand_weights(const double *p, const double *q, const double *qd, double angle, Work *wk, Sub *s)
 {
     Grid g;
-    double reach = 0, r2, radius, c2 = 0;
+    double reach = 0, r2, radius, c2 = 0, top_speed = 0;
     int a, k, status, held;
     for (a = 0; a < CROWD_N; a++) {
-        reach = a ? fmax(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
+        reach = a ? larger(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
     }
     r2 = reach * reach;
     radius = reach;
@@ -609,12 +609,12 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
     {
         double top = 0, margin = 0;
         for (a = 0; a < CROWD_N; a++) { /* every agent's larger buffer extent, kept for keep_clear */
-            wk->extent[a] = fmax(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
-            top = fmax(top, wk->extent[a]);
-            margin = fmax(margin, p[CROWD_P_CLEARANCE_MARGIN + a]);
+            wk->extent[a] = larger(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
+            top = larger(top, wk->extent[a]);
+            margin = larger(margin, p[CROWD_P_CLEARANCE_MARGIN + a]);
         }
         c2 = (2 * top + margin) * (1 + 1e-12);
-        radius = fmax(reach, c2);
+        radius = larger(reach, c2);
         c2 *= c2;
     }
 #endif
@@ -623,13 +623,20 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         return status;
     }
     for (a = 0; a < CROWD_N; a++) {
-        const double *r = p + CROWD_P_BUFFER + 2 * a;
-        const double *p_T = wk->p_T + 2 * a;
-        double clearance = 2 * fmax(r[0], r[1]), w = 0, sum = 0;
-        /* b_j's clip: nothing counts beyond |p_T - p| + l (the margin as weightless's, far above
-           the rounding of sqrt, which is cheaper than hypot) */
-        double tx = p_T[0] - q[2 * a], ty = p_T[1] - q[2 * a + 1];
-        double beyond = (sqrt(tx * tx + ty * ty) + clearance) * (1 + 1e-12);
+        top_speed = larger(top_speed, fabs(qd[2 * a]) + fabs(qd[2 * a + 1]));
+    }
+    for (a = 0; a < CROWD_N; a++) {
+        const double *r = p + CROWD_P_BUFFER + 2 * a, *v = wk->v_pref + 2 * a;
+        double clearance = 2 * larger(r[0], r[1]), w = 0, sum = 0;
+        /* The candidates whose weight is certainly an exact 0 are skipped, which leaves the sum
+           bit for bit as it is (most within reach: beside, behind, or around an agent at its
+           goal): b not closing in on a (away = -d . (v_pref - v_b) > margin, w_j's clip) or
+           beyond a's target (|d| > (|p_T - p| + l)(1 + 1e-12), b_j's clip). The margin, 1.5e-12
+           reach (|v_pref|_1 + the largest |v_b|_1), exceeds 1e-12 |d|_1 |v_pref - v_b|_1 for
+           every b within reach, far above any rounding of the generated function's dot product;
+           a velocity that is not finite is never skipped (nor beyond). */
+        double margin = 1.5e-12 * reach * (fabs(v[0]) + fabs(v[1]) + top_speed);
+        double beyond = (wk->remaining[a] + clearance) * (1 + 1e-12);
         const int *near;
         int n, m = 0, close = 0;
         if (held) {
@@ -640,25 +647,26 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
             sort_ints(wk->cand, n);
             near = wk->cand;
         }
-        for (k = 0; k < n; k++) { /* the agents within reach, then weightless's cut */
+        beyond *= beyond;
+        for (k = 0; k < n; k++) { /* stored always, counted when kept: no branch to mispredict */
             int b = near[k];
             double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1], d2 = dx * dx + dy * dy;
-            if (d2 <= c2) {
-                wk->clear[close++] = b;
-            }
-            if (d2 <= r2 && !weightless(q, qd, wk->v_pref + 2 * a, beyond, a, b)) {
-                wk->cand[m++] = b;
-            }
+            double away = dx * (v[0] - qd[2 * b]) + dy * (v[1] - qd[2 * b + 1]);
+            wk->clear[close] = b;
+            close += d2 <= c2;
+            wk->cand[m] = b;
+            m += (d2 <= r2) & !(away > margin) & !(d2 > beyond);
         }
         for (k = 0; k < m; k++) {
             int b = wk->cand[k];
             s->arg[0] = wk->v_pref + 2 * a;
-            s->arg[1] = q + 2 * a;
-            s->arg[2] = wk->p_T + 2 * a;
-            s->arg[3] = &clearance;
-            s->arg[4] = p + CROWD_P_RIGHT_HAND_RANGE + a;
-            s->arg[5] = q + 2 * b;
-            s->arg[6] = qd + 2 * b;
+            s->arg[1] = wk->speed + a;
+            s->arg[2] = q + 2 * a;
+            s->arg[3] = wk->remaining + a;
+            s->arg[4] = &clearance;
+            s->arg[5] = p + CROWD_P_RIGHT_HAND_RANGE + a;
+            s->arg[6] = q + 2 * b;
+            s->arg[7] = qd + 2 * b;
             s->res[0] = &w;
             if (call(CROWD_FN_RIGHT_HAND, s)) {
                 return 1;
@@ -692,7 +700,10 @@ static int navigation(const double *p, double t, const double *q, const double *
         s->arg[3] = p + CROWD_P_MAX_SPEED + a;
         s->arg[4] = p + CROWD_P_RELAX_TIME + a;
         s->res[0] = wk->v_pref + 2 * a;
-        s->res[1] = wk->p_T + 2 * a;
+#if CROWD_RIGHT_HAND
+        s->res[1] = wk->speed + a;
+        s->res[2] = wk->remaining + a;
+#endif
         if (call(CROWD_FN_PREFERRED, s)) {
             return 1;
         }
@@ -777,7 +788,7 @@ static int decentralized(const double *p, const double *q, const double *qd, Wor
     long long dropped = 0;
     int a, k, status, active = 0, regularized = 0;
 #if CROWD_SENSING
-    radius = fmin(p[CROWD_P_SENSING_RADIUS], radius);
+    radius = smaller(p[CROWD_P_SENSING_RADIUS], radius);
 #endif
     status = neighbours(q, r, radius, wk, &dropped);
     if (status) {

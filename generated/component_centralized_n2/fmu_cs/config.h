@@ -6,7 +6,7 @@
 #include "gplc_component_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_centralized_n2_cs"
-#define MODEL_GUID "{4e026ace-1bcd-595a-b67c-60a62cb899d0}"
+#define MODEL_GUID "{01a61882-9cd4-5e8f-92b7-83dfa3f218c6}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

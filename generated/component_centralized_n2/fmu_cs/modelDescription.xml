@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{4e026ace-1bcd-595a-b67c-60a62cb899d0}" description="2 agents (component-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 a9681454e005b02ccce3e28b2088dd47442ce21546c8e489b467bd97adab05f0" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_centralized_n2_cs" guid="{01a61882-9cd4-5e8f-92b7-83dfa3f218c6}" description="2 agents (component-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 a9681454e005b02ccce3e28b2088dd47442ce21546c8e489b467bd97adab05f0" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />

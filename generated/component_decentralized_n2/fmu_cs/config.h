@@ -6,7 +6,7 @@
 #include "gplc_component_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_component_decentralized_n2_cs"
-#define MODEL_GUID "{fb28381f-c0f3-5983-b9b3-864264eb9c99}"
+#define MODEL_GUID "{ba010085-cfcc-5ae4-af6e-1f6c8c21fc4a}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

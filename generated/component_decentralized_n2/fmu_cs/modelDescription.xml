@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{fb28381f-c0f3-5983-b9b3-864264eb9c99}" description="2 agents (component-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 34e0033b26e47937ea7d2fce1c9be230978dea38ba8ac146541d21973d41f842" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_component_decentralized_n2_cs" guid="{ba010085-cfcc-5ae4-af6e-1f6c8c21fc4a}" description="2 agents (component-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 34e0033b26e47937ea7d2fce1c9be230978dea38ba8ac146541d21973d41f842" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_component_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />

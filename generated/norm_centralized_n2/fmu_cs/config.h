@@ -6,7 +6,7 @@
 #include "gplc_norm_centralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_centralized_n2_cs"
-#define MODEL_GUID "{e7a59759-1786-5662-8b23-7232bd7ba695}"
+#define MODEL_GUID "{a5ce461f-8acd-5653-834b-70176ca9dea8}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

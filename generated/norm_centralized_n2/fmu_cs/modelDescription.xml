@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{e7a59759-1786-5662-8b23-7232bd7ba695}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 bd9d8da8d340844c76a60585e5b804c22b8bc325821567ff956b7e1ac7d8f919" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_centralized_n2_cs" guid="{a5ce461f-8acd-5653-834b-70176ca9dea8}" description="2 agents (norm-centralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 bd9d8da8d340844c76a60585e5b804c22b8bc325821567ff956b7e1ac7d8f919" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_centralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />

@@ -6,7 +6,7 @@
 #include "gplc_norm_decentralized_n2_cs.h"
 
 #define MODEL_IDENTIFIER "gplc_norm_decentralized_n2_cs"
-#define MODEL_GUID "{38c42a13-2227-5425-83e0-c2ffbedf36a1}"
+#define MODEL_GUID "{148ea81f-289d-5aec-8fff-09abf856ed65}"
 #define MODEL_KIND MODEL_KIND_CS
 #define MODEL_NP 16
 #define MODEL_NX 9

@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{38c42a13-2227-5425-83e0-c2ffbedf36a1}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 44b922a0a420d225451c10f7760685cddd4a61a7a7e750810b90df2a7426d3a1" variableNamingConvention="flat" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="gplc_norm_decentralized_n2_cs" guid="{148ea81f-289d-5aec-8fff-09abf856ed65}" description="2 agents (norm-decentralized) under GPLC control, closed loop" generationTool="gplc-sym 0.1.0 / CasADi 3.8.2; model sha256 44b922a0a420d225451c10f7760685cddd4a61a7a7e750810b90df2a7426d3a1" variableNamingConvention="flat" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="gplc_norm_decentralized_n2_cs" canGetAndSetFMUstate="false" canSerializeFMUstate="false" providesDirectionalDerivative="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0">
     <SourceFiles>
       <File name="engine.c" />
