@@ -598,18 +598,19 @@ static int keep_clear(const double *p, const double *q, const double *qd, double
 static int right_hand_weights(const double *p, const double *q, const double *qd, double angle, Work *wk, Sub *s)
 {
     Grid g;
-    double reach = 0, r2, radius, c2 = 0, top_speed = 0;
+    double reach = p[CROWD_P_RIGHT_HAND_RANGE], top_speed = 0, r2, radius, c2 = 0;
     int a, k, status, held;
-    for (a = 0; a < CROWD_N; a++) {
-        reach = a ? larger(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]) : p[CROWD_P_RIGHT_HAND_RANGE];
+    for (a = 0; a < CROWD_N; a++) { /* the largest reach and speed, every agent's larger buffer extent */
+        reach = larger(reach, p[CROWD_P_RIGHT_HAND_RANGE + a]);
+        top_speed = larger(top_speed, fabs(qd[2 * a]) + fabs(qd[2 * a + 1]));
+        wk->extent[a] = larger(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
     }
     r2 = reach * reach;
     radius = reach;
 #if CROWD_CLEAR
     {
         double top = 0, margin = 0;
-        for (a = 0; a < CROWD_N; a++) { /* every agent's larger buffer extent, kept for keep_clear */
-            wk->extent[a] = larger(p[CROWD_P_BUFFER + 2 * a], p[CROWD_P_BUFFER + 2 * a + 1]);
+        for (a = 0; a < CROWD_N; a++) {
             top = larger(top, wk->extent[a]);
             margin = larger(margin, p[CROWD_P_CLEARANCE_MARGIN + a]);
         }
@@ -623,11 +624,8 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
         return status;
     }
     for (a = 0; a < CROWD_N; a++) {
-        top_speed = larger(top_speed, fabs(qd[2 * a]) + fabs(qd[2 * a + 1]));
-    }
-    for (a = 0; a < CROWD_N; a++) {
-        const double *r = p + CROWD_P_BUFFER + 2 * a, *v = wk->v_pref + 2 * a;
-        double clearance = 2 * larger(r[0], r[1]), w = 0, sum = 0;
+        const double *v = wk->v_pref + 2 * a;
+        double clearance = 2 * wk->extent[a], w = 0, sum = 0;
         /* The candidates whose weight is certainly an exact 0 are skipped, which leaves the sum
            bit for bit as it is (most within reach: beside, behind, or around an agent at its
            goal): b not closing in on a (away = -d . (v_pref - v_b) > margin, w_j's clip) or
