@@ -3,7 +3,8 @@
 One bundle is one C translation unit (`<name>.c`) plus its declarations (`<name>.h`), both
 written by `casadi.CodeGenerator`, behind a banner comment that names who made them. The text
 is a pure function of the CasADi Functions, the name and the banner (no timestamps, no paths),
-so regenerating a committed bundle gives the same bytes and a test can compare them.
+so regenerating a committed bundle gives the same bytes and a test can compare them. One edit
+is made to CasADi's text: its fmax / fmin helpers are written out (_inline_min_max).
 
 Only CasADi's self-contained linear solvers generate C. The others (csparse, lapack*, mumps,
 symbolicqr ...) still "generate", but as a line `#error ... does not support code generation`
@@ -64,7 +65,7 @@ def generate_bundle(functions: Sequence[ca.Function], name: str, banner: str) ->
             for suffix in ("c", "h")
         }
     _check_self_contained(texts[f"{name}.c"], name)
-    texts[f"{name}.c"] = inline_min_max(texts[f"{name}.c"])
+    texts[f"{name}.c"] = _inline_min_max(texts[f"{name}.c"])
     comment = banner_comment(banner)
     return {file: comment + text for file, text in texts.items()}
 
@@ -95,14 +96,14 @@ def write_bundle(functions: Sequence[ca.Function], directory: Path, name: str, b
 # CasADi's casadi_fmax / casadi_fmin call libm's fmax / fmin in C99, and no compiler inlines
 # those without -ffinite-math-only (their rule for NaN is not the processor's max). Written out
 # as the rule CasADi's own evaluation follows (NaN only when both are NaN; a tie gives x), they
-# compile to a few instructions instead of a call that spills every live register (3 % of the
-# crowd FMU's step at N = 64), and the C then also agrees with CasADi on ties of signed zeros,
+# compile to a few instructions instead of a call that spills every live register (8 % of the
+# crowd FMU's step at N = 64 went to those calls), and the C then also agrees with CasADi on ties of signed zeros,
 # where glibc's fmax gives y (a test checks every case).
 _LIBM_MIN_MAX = {"return fmax(x, y);": "return x >= y || y != y ? x : y;",
                  "return fmin(x, y);": "return x <= y || y != y ? x : y;"}
 
 
-def inline_min_max(code: str) -> str:
+def _inline_min_max(code: str) -> str:
     """The bundle's C with casadi_fmax / casadi_fmin written out (see _LIBM_MIN_MAX)."""
     for call, rule in _LIBM_MIN_MAX.items():
         code = code.replace(call, rule)

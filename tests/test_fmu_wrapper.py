@@ -168,7 +168,7 @@ def test_bundle_needs_exactly_its_extra_flag(tmp_path):
 
 
 def test_written_out_fmax_and_fmin_equal_libm_and_casadi_bit_for_bit(tmp_path):
-    """The bundle's casadi_fmax / casadi_fmin (codegen.inline_min_max) give CasADi's own value (the
+    """The bundle's casadi_fmax / casadi_fmin (codegen._inline_min_max) give CasADi's own value (the
     python backend's), sign of zero and NaN included, for ties, infinities and random doubles;
     libm's too, but for a tie of signed zeros, where glibc gives the second argument."""
     x, y = ca.SX.sym("x"), ca.SX.sym("y")

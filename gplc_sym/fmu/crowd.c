@@ -631,8 +631,8 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
            goal): b not closing in on a (away = -d . (v_pref - v_b) > margin, w_j's clip) or
            beyond a's target (|d| > (|p_T - p| + l)(1 + 1e-12), b_j's clip). The margin, 1.5e-12
            reach (|v_pref|_1 + the largest |v_b|_1), exceeds 1e-12 |d|_1 |v_pref - v_b|_1 for
-           every b within reach, far above any rounding of the generated function's dot product;
-           a velocity that is not finite is never skipped (nor beyond). */
+           every b within reach, far above any rounding of the generated function's dot product.
+           The tests are written so that a velocity that is not a number is never skipped. */
         double margin = 1.5e-12 * reach * (fabs(v[0]) + fabs(v[1]) + top_speed);
         double beyond = (wk->remaining[a] + clearance) * (1 + 1e-12);
         const int *near;
