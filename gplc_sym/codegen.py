@@ -97,8 +97,8 @@ def write_bundle(functions: Sequence[ca.Function], directory: Path, name: str, b
 # those without -ffinite-math-only (their rule for NaN is not the processor's max). Written out
 # as the rule CasADi's own evaluation follows (NaN only when both are NaN; a tie gives x), they
 # compile to a few instructions instead of a call that spills every live register (8 % of the
-# crowd FMU's step at N = 64 went to those calls), and the C then also agrees with CasADi on ties of signed zeros,
-# where glibc's fmax gives y (a test checks every case).
+# crowd FMU's step at N = 64 went to those calls), and the C then also agrees with CasADi on
+# ties of signed zeros, where glibc's fmax gives y (a test checks every case).
 _LIBM_MIN_MAX = {"return fmax(x, y);": "return x >= y || y != y ? x : y;",
                  "return fmin(x, y);": "return x <= y || y != y ? x : y;"}
 

@@ -178,9 +178,8 @@ def test_written_out_fmax_and_fmin_equal_libm_and_casadi_bit_for_bit(tmp_path):
     for file, text in files.items():
         (tmp_path / file).write_text(text)
     library = tmp_path / "toy_minmax.so"
-    subprocess.run(["cc", *compile_flags(bundle=True), "-fvisibility=default", "-shared", str(tmp_path / "toy_minmax.c"),
-                    "-o", str(library),
-                    "-lm"], check=True)
+    subprocess.run(["cc", *compile_flags(bundle=True), "-fvisibility=default", "-shared",
+                    str(tmp_path / "toy_minmax.c"), "-o", str(library), "-lm"], check=True)
     generated = ctypes.CDLL(str(library)).toy_minmax
     libm = ctypes.CDLL("libm.so.6")
     libm.fmax.restype = libm.fmin.restype = ctypes.c_double
@@ -190,14 +189,11 @@ def test_written_out_fmax_and_fmin_equal_libm_and_casadi_bit_for_bit(tmp_path):
     pairs = [(a, b) for a in special for b in special] + [tuple(v) for v in rng.normal(size=(200, 2))]
     pairs += [(a, a) for a, _ in pairs[-50:]]
     bits = lambda v: "nan" if math.isnan(v) else np.float64(v).tobytes()
+    scalars = lambda values: (ctypes.POINTER(ctypes.c_double) * 2)(*(ctypes.pointer(ctypes.c_double.from_buffer(
+        values, 8 * k)) for k in range(2)))  # CasADi's arg / res: one pointer per scalar
     for a, b in pairs:
-        inputs = (ctypes.c_double * 2)(a, b)
-        out = (ctypes.c_double * 2)()
-        arg = (ctypes.POINTER(ctypes.c_double) * 2)(ctypes.pointer(ctypes.c_double.from_buffer(inputs, 0)),
-                                                     ctypes.pointer(ctypes.c_double.from_buffer(inputs, 8)))
-        res = (ctypes.POINTER(ctypes.c_double) * 2)(ctypes.pointer(ctypes.c_double.from_buffer(out, 0)),
-                                                     ctypes.pointer(ctypes.c_double.from_buffer(out, 8)))
-        assert generated(arg, res, None, None, 0) == 0
+        inputs, out = (ctypes.c_double * 2)(a, b), (ctypes.c_double * 2)()
+        assert generated(scalars(inputs), scalars(out), None, None, 0) == 0
         casadi_max, casadi_min = (float(v) for v in function(a, b))
         assert bits(out[0]) == bits(casadi_max) and bits(out[1]) == bits(casadi_min), (a, b)
         signed_zeros = a == b == 0 and math.copysign(1, a) != math.copysign(1, b)

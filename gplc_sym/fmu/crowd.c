@@ -634,7 +634,7 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
            every b within reach, far above any rounding of the generated function's dot product.
            The tests are written so that a velocity that is not a number is never skipped. */
         double margin = 1.5e-12 * reach * (fabs(v[0]) + fabs(v[1]) + top_speed);
-        double beyond = (wk->remaining[a] + clearance) * (1 + 1e-12);
+        double beyond = (wk->remaining[a] + clearance) * (1 + 1e-12), beyond2 = beyond * beyond;
         const int *near;
         int n, m = 0, close = 0;
         if (held) {
@@ -645,7 +645,6 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
             sort_ints(wk->cand, n);
             near = wk->cand;
         }
-        beyond *= beyond;
         for (k = 0; k < n; k++) { /* stored always, counted when kept: no branch to mispredict */
             int b = near[k];
             double dx = q[2 * a] - q[2 * b], dy = q[2 * a + 1] - q[2 * b + 1], d2 = dx * dx + dy * dy;
@@ -653,7 +652,7 @@ static int right_hand_weights(const double *p, const double *q, const double *qd
             wk->clear[close] = b;
             close += d2 <= c2;
             wk->cand[m] = b;
-            m += (d2 <= r2) & !(away > margin) & !(d2 > beyond);
+            m += (d2 <= r2) & !(away > margin) & !(d2 > beyond2);
         }
         for (k = 0; k < m; k++) {
             int b = wk->cand[k];
